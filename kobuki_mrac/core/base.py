@@ -472,12 +472,30 @@ class KobukiBase:
         u = self._select(t, dt)
         self._active = u
         dv, dw = self.disturbance_at(t)
-        theta = self.theta_at(t)
-        ui = (u[0] + dv, u[1] + dw, self.geometry.wheel_separation)
-        self.s = _rk4_wheels(self.s, ui, theta, dt, self.substeps)
+        self._advance(t, (u[0] + dv, u[1] + dw), dt)
         self.t = t + dt
         self._meas = self._measure(dt)
         return self._meas
+
+    def _advance(self, t, u, dt):
+        """
+        Integrate the drive over ``[t, t + dt]`` with the command ``u`` the PID tracks.
+
+        The theta model here; :class:`kobuki_mrac.core.wheels.WheelBase` overrides it with the
+        wheel-level physics. Updates ``self.s = [x, y, yaw, v, w, right travel, left travel]``.
+
+        Parameters
+        ----------
+        t : float
+            Start of the step [s].
+        u : tuple of float
+            ``(v, w)`` the base's PID tracks, disturbances included.
+        dt : float
+            Step [s].
+
+        """
+        ui = (u[0], u[1], self.geometry.wheel_separation)
+        self.s = _rk4_wheels(self.s, ui, self.theta_at(t), dt, self.substeps)
 
     @property
     def wheel_travel(self):

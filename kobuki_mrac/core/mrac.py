@@ -42,6 +42,7 @@ Modes: ``mrac`` (the adaptive scheme), ``fixed`` (``theta_c = theta_c^0(theta0, 
 adaptation: a non-adaptive model-following controller), ``kinematic`` (``u_ref = u_c``).
 """
 
+from collections import deque
 from dataclasses import dataclass, fields
 import math
 from typing import NamedTuple
@@ -49,10 +50,11 @@ from typing import NamedTuple
 import numpy as np
 from scipy.linalg import solve_continuous_lyapunov
 
-from kobuki_mrac.core.model import accel_limit, KobukiLimits, saturate, zoh_ideal_tuple
-from kobuki_mrac.core.rls import RlsEstimator, RlsGains
+from kobuki_mrac.core.model import accel_limit, KobukiLimits, saturate, Theta, zoh_ideal_tuple
+from kobuki_mrac.core.rls import make_estimator, RlsGains
 
-__all__ = ['MODES', 'MracGains', 'CompensatorOutput', 'MracCompensator', 'lyapunov_p']
+__all__ = ['MODES', 'MracGains', 'CompensatorOutput', 'MracCompensator', 'lyapunov_p',
+           'PAPER_GAINS']
 
 MODES = ('mrac', 'fixed', 'kinematic')
 
@@ -73,15 +75,20 @@ class MracGains:
     Attributes
     ----------
     a_m : tuple of float
-        Reference model poles ``(a_m1, a_m2)`` [1/s], > 0. Fast enough that the model adds little
-        lag (the floor is a base that follows ``u_c`` at once), slow enough for the 50 Hz period
-        and the Kobuki's acceleration.
+        Reference model poles ``(a_m1, a_m2)`` [1/s], > 0. Default 12: with the command-rate
+        feedforward the model adds no lag on a ramp, so the poles only set how fast a mismatch
+        is corrected; 20 (the paper preset) asks more than a base with a one-packet delay and a
+        stiff wheel loop can give (measured on the wheel plant: see the README).
     b_m : tuple of float or None
         Reference model input gains [1/s]; None means ``b_m = a_m`` (unity DC gain).
     q : tuple of float
         Diagonal of ``Q`` > 0 in the Lyapunov equation.
     gamma : tuple of float
-        Adaptation gains, the diagonal of ``Gamma`` (8 values, >= 0).
+        Adaptation gains, the diagonal of ``Gamma`` (8 values, >= 0). Default 10: on the
+        wheel plant's robustness family (delay 0-3 packets, wheel PID gains x0.5-x1.5, the
+        speed filter 0-40 ms, friction x0-x3, payload 0-5 kg) 30 still passes and 100 chatters,
+        so 10 keeps a factor 3 margin; the paper preset uses 1000 (its 3 s disturbance band on
+        its own model).
     sigma : float
         Leakage rate of ``delta`` [1/s], >= 0.
     dead_zone : float
@@ -105,10 +112,10 @@ class MracGains:
 
     """
 
-    a_m: tuple = (20.0, 20.0)
+    a_m: tuple = (12.0, 12.0)
     b_m: tuple = None
     q: tuple = (1.0, 1.0)
-    gamma: tuple = (1000.0,) * 8
+    gamma: tuple = (10.0,) * 8
     sigma: float = 0.2
     dead_zone: float = 0.0
     normalize: bool = True
@@ -156,6 +163,11 @@ class MracGains:
             if f.name in ('normalize', 'indirect', 'freeze_on_saturation'):
                 if not isinstance(getattr(self, f.name), bool):
                     raise ValueError(f'{f.name} must be a bool')
+
+
+#: the paper reproduction's gains (section 5 on the Pioneer's theta model, no delay): fast
+#: reference model and high adaptation gain. Not for a robot: on the wheel plant they chatter.
+PAPER_GAINS = MracGains(a_m=(20.0, 20.0), gamma=(1000.0,) * 8)
 
 
 def lyapunov_p(a_m, q):
@@ -247,7 +259,7 @@ class MracCompensator:
         self.dt = float(dt)
         self.theta0 = theta0
         self.limits = limits if limits is not None else KobukiLimits()
-        self.rls = RlsEstimator(theta0, dt, rls if rls is not None else RlsGains())
+        self.rls = make_estimator(theta0, dt, rls if rls is not None else RlsGains())
         self.excitation_every = int(excitation_every)
         self.set_gains(gains if gains is not None else MracGains())
         self.reset()
@@ -282,7 +294,9 @@ class MracCompensator:
 
         """
         theta = self.rls.theta
-        self.rls = RlsEstimator(theta, self.dt, rls_gains)
+        self.rls = make_estimator(theta, self.dt, rls_gains)
+        if hasattr(self, '_hist'):
+            self._hist = deque(self._hist, maxlen=1 + self._delay_max())
 
     def reset(self, x0=(0.0, 0.0), theta0=None):
         """
@@ -303,6 +317,8 @@ class MracCompensator:
         self.resume(x0)
         self.delta = [0.0] * 8
         self._frozen = False
+        self._fallback = None   # theta tuple of the fixed law while the supervisor falls back
+        self._pass_through = False
         self._exc = (math.nan, math.nan)
         self._k = 0
 
@@ -317,10 +333,17 @@ class MracCompensator:
 
         """
         self.x_m = [float(x0[0]), float(x0[1])]
-        self._last = None  # (x, u_c, u_sent) of the previous step
+        self._last = None  # (x, u_c, u_sent, saturated) of the previous step
+        # the same for the last 1 + d steps: the error now answers the parameters used
+        # 1 + d steps ago, d the input delay (the RLS's delay_steps)
+        self._hist = deque(maxlen=1 + self._delay_max())
         self._u_sent = (0.0, 0.0)
         # no regression sample across the gap (the previous sample may be seconds old)
         self.rls.interrupt()
+
+    def _delay_max(self):
+        g = self.rls.gains
+        return max(g.delay_steps, g.delay_max)
 
     def freeze(self, flag=True):
         """
@@ -338,6 +361,54 @@ class MracCompensator:
     def frozen(self):
         """Return True while adaptation is frozen."""
         return self._frozen
+
+    def fall_back(self, theta=None, pass_through=False):
+        """
+        Stop using the adaptive law: the fixed law on ``theta``, or the pass-through.
+
+        The estimator keeps running (so that the evidence can clear); the direct correction
+        ``delta`` is dropped. Called by the adaptation supervisor
+        (:mod:`kobuki_mrac.app.supervisor`).
+
+        Parameters
+        ----------
+        theta : Theta or sequence of float, optional
+            The model of the fixed law (the last good estimate); None keeps the one in use.
+        pass_through : bool
+            Send ``u_c`` as it is (the second level of the fallback).
+
+        """
+        if theta is not None:
+            self._fallback = tuple(float(x) for x in (
+                theta.as_array() if hasattr(theta, 'as_array') else theta))
+        elif self._fallback is None:
+            self._fallback = self.rls.theta_tuple
+        self._pass_through = bool(pass_through)
+        self.delta = [0.0] * 8
+
+    def resume_adaptation(self, theta=None):
+        """
+        Return to the adaptive law, ``delta`` from zero.
+
+        Parameters
+        ----------
+        theta : Theta or sequence of float, optional
+            Restart the estimator from this estimate (default: go on from the current one).
+
+        """
+        if theta is not None:
+            self.rls.reset(theta if hasattr(theta, 'as_array') else Theta.from_array(theta))
+        self._fallback = None
+        self._pass_through = False
+        self.delta = [0.0] * 8
+        self._hist.clear()
+
+    @property
+    def fallback(self):
+        """Return ``None`` (adaptive), ``'fixed'`` or ``'pass_through'``."""
+        if self._pass_through:
+            return 'pass_through'
+        return None if self._fallback is None else 'fixed'
 
     def update(self, t, x, u_c):
         """
@@ -367,14 +438,22 @@ class MracCompensator:
         if adapt and self._last is not None:
             self.rls.update(t, (v, w), self._u_sent)
         rls_t = self.rls.theta_tuple
-        th = rls_t if (self.mode == 'mrac' and g.indirect) else self._theta0_t
+        fb = self._fallback
+        if fb is not None:
+            th = fb
+        else:
+            th = rls_t if (self.mode == 'mrac' and g.indirect) else self._theta0_t
+        direct = self.mode == 'mrac' and fb is None and not self._pass_through
         vm, wm = self.x_m
         e1, e2 = v - vm, w - wm
         adapting = False
         d = self.delta
-        if adapt and self._last is not None and max(abs(e1), abs(e2)) > g.dead_zone \
-                and not (g.freeze_on_saturation and self._last[3]):
-            (pv, pw), (pvc, pwc) = self._last[0], self._last[1]
+        lag = 1 + getattr(self.rls, 'delay', self.rls.gains.delay_steps)
+        old = self._hist[-lag] if len(self._hist) >= lag else None
+        if adapt and direct and old is not None and max(abs(e1), abs(e2)) > g.dead_zone \
+                and not (g.freeze_on_saturation and any(self._hist[-i][3]
+                                                        for i in range(1, lag + 1))):
+            (pv, pw), (pvc, pwc) = old[0], old[1]
             b1 = 1.0 / rls_t[0]
             b2 = 1.0 / rls_t[1]
             p11, p12, p22 = self._p
@@ -400,13 +479,14 @@ class MracCompensator:
             du1, du2 = vc - self._last[1][0], wc - self._last[1][1]
         c1, c2 = self._ff
         theta_c, beta1, beta2 = zoh_ideal_tuple(th, g.a_m, g.b_m_eff, w, self.dt)
-        if self.mode == 'kinematic':
+        passing = self.mode == 'kinematic' or self._pass_through
+        if passing:
             u1, u2 = vc, wc
         else:
-            if self.mode == 'mrac':
+            if direct:
                 theta_c = tuple(a + b for a, b in zip(theta_c, d))
             m1, m2, m3, m4, l1, l2, l3, l4 = theta_c
-            d1, d2 = self.rls.offset if self.mode == 'mrac' else (0.0, 0.0)
+            d1, d2 = self.rls.offset if direct else (0.0, 0.0)
             u1 = m1 * vc + m2 * wc - l1 * v - l2 * w + c1 * du1 / beta1 - d1
             u2 = m3 * vc + m4 * wc - l3 * v - l4 * w + c2 * du2 / beta2 - d2
         if not (math.isfinite(u1) and math.isfinite(u2)):
@@ -421,13 +501,14 @@ class MracCompensator:
         saturated = scale > 1.0 or s1 != u1 or s2 != u2
         # reference model, exact over the period, hedged by what the limits removed: the
         # command cut by (s - u) moves the plant by beta (s - u) less at the next sample
-        if self.mode == 'kinematic':
+        if passing:
             h1, h2 = s1 - u1, s2 - u2
         else:
             h1, h2 = beta1 * (s1 - u1) / g1, beta2 * (s2 - u2) / g2
         self.x_m = [p1 * vm + g1 * (vc + h1) + c1 * du1,
                     p2 * wm + g2 * (wc + h2) + c2 * du2]
         self._last = ((v, w), (vc, wc), (s1, s2), saturated)
+        self._hist.append(self._last)
         self._u_sent = (s1, s2)
         self._k += 1
         if self.excitation_every > 0 and self._k % self.excitation_every == 0:

@@ -44,14 +44,15 @@ matrix of each channel.
 """
 
 from collections import deque
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 import math
 
 import numpy as np
 
 from kobuki_mrac.core.model import Theta
 
-__all__ = ['RlsGains', 'RlsEstimator', 'theta_to_arx', 'arx_to_theta']
+__all__ = ['RlsGains', 'RlsEstimator', 'DelaySearch', 'make_estimator', 'theta_to_arx',
+           'arx_to_theta', 'PAPER_RLS']
 
 #: a sample with a value beyond this carries no information, only overflow (its square, the
 #: covariance products) [SI]
@@ -66,7 +67,10 @@ class RlsGains:
     Attributes
     ----------
     forgetting : float
-        Exponential forgetting factor ``lambda`` in (0, 1]; memory ~ dt / (1 - lambda).
+        Exponential forgetting factor ``lambda`` in (0, 1]; memory ~ dt / (1 - lambda). Default
+        0.999 (20 s at 50 Hz): in closed loop a short memory follows the correlations the loop
+        itself creates (0.995, 4 s, drove theta2 and theta6 to their bounds on the wheel plant
+        and the compensator into chatter); the paper preset keeps 0.995.
     p0 : float
         Initial covariance (times the identity).
     p_max : float
@@ -74,7 +78,8 @@ class RlsGains:
     min_regressor : float
         Regressor norm below which a sample is skipped (no information).
     delay_steps : int
-        Input delay ``d`` in control periods.
+        Input delay ``d`` in control periods. Default 1: a Kobuki executes a command from the
+        next 20 ms packet on (kobuki_core sends one command per received packet).
     tau_min, tau_max : float
         Bounds on the time constants ``theta1 / theta4`` and ``theta2 / theta6`` [s].
     gain_min, gain_max : float
@@ -87,14 +92,20 @@ class RlsGains:
         No update (and no forgetting) while the one-step prediction error of a channel is
         below this [m/s, rad/s]: set it at the measurement noise level, so that noise on a
         non-exciting path cannot drag the estimate (and the covariance) around.
+    delay_max : int
+        Identify the input delay online among 0 .. ``delay_max`` periods (one estimator per
+        candidate, the one with the smallest recent prediction error in use, ``delay_steps``
+        first); 0 turns the search off. Default 3: a model with the wrong delay is what made
+        the adaptation chatter on a base with a 60 ms delay, and one with too long a delay is
+        worse still.
 
     """
 
-    forgetting: float = 0.995
+    forgetting: float = 0.999
     p0: float = 1.0
     p_max: float = 10.0
     min_regressor: float = 0.02
-    delay_steps: int = 0
+    delay_steps: int = 1
     tau_min: float = 0.02
     tau_max: float = 5.0
     gain_min: float = 0.2
@@ -102,6 +113,7 @@ class RlsGains:
     coupling_max: float = 0.5
     offset_max: float = 0.0
     error_dead_zone: tuple = (0.0, 0.0)
+    delay_max: int = 3
 
     def __post_init__(self):
         try:
@@ -130,10 +142,17 @@ class RlsGains:
         if int(self.delay_steps) != self.delay_steps or not 0 <= self.delay_steps <= 10:
             raise ValueError(f'RLS delay_steps must be an integer in [0, 10], got '
                              f'{self.delay_steps!r}')
+        if int(self.delay_max) != self.delay_max or not 0 <= self.delay_max <= 10:
+            raise ValueError(f'RLS delay_max must be an integer in [0, 10], got '
+                             f'{self.delay_max!r}')
         if self.tau_min >= self.tau_max or self.gain_min >= self.gain_max:
             raise ValueError('RLS bounds need min < max')
         if self.p0 > self.p_max:
             raise ValueError('RLS p0 must not exceed p_max')
+
+
+#: the paper reproduction's estimator: 4 s memory, no input delay (its plant has none)
+PAPER_RLS = RlsGains(forgetting=0.995, delay_steps=0, delay_max=0)
 
 
 def theta_to_arx(theta, dt):
@@ -341,6 +360,12 @@ class RlsEstimator:
         self._x_prev = None
         self._u_hist = deque(maxlen=int(g.delay_steps) + 1)
         self.n_updates = 0
+        #: prior one-step prediction errors of the last sample, (v, w) [m/s, rad/s]
+        self.prediction_error = (0.0, 0.0)
+        #: which bound the projection enforced at the last update, per channel: (time
+        #: constant, DC gain, coupling) for v (theta1, theta4, theta3) and w (theta2, theta6,
+        #: theta5)
+        self.at_bounds = ((False, False, False), (False, False, False))
 
     def interrupt(self):
         """Forget the previous sample and the command history (the data stream was cut)."""
@@ -411,11 +436,13 @@ class RlsEstimator:
         used = False
         dz_v, dz_w = g.error_dead_zone
         phi_v = (v0, u[0], w0 * w0, 1.0)
+        phi_w = (w0, u[1], -v0 * w0, 1.0)
+        self.prediction_error = (self._x_prev[0] - self._v.predict(phi_v),
+                                 self._x_prev[1] - self._w.predict(phi_w))
         if math.sqrt(phi_v[1] ** 2 + phi_v[0] ** 2) > g.min_regressor and (
                 dz_v <= 0.0 or abs(self._x_prev[0] - self._v.predict(phi_v)) > dz_v):
             self._v.update(phi_v, self._x_prev[0])
             used = True
-        phi_w = (w0, u[1], -v0 * w0, 1.0)
         if math.sqrt(phi_w[1] ** 2 + phi_w[0] ** 2) > g.min_regressor and (
                 dz_w <= 0.0 or abs(self._x_prev[1] - self._w.predict(phi_w)) > dz_w):
             self._w.update(phi_w, self._x_prev[1])
@@ -423,10 +450,132 @@ class RlsEstimator:
         if used:
             self.n_updates += 1
             n = self._v.n
+            raw_v, raw_w = self._v.p[:3], self._w.p[:3]
             pv, (t1, t3, t4), dv = _project(self._v.p + [0.0], self.dt, g)
             pw, (t2, t5, t6), dw = _project(self._w.p + [0.0], self.dt, g)
+            self.at_bounds = (tuple(abs(a - b) > 1e-12 * max(1.0, abs(a))
+                                    for a, b in zip(raw_v, pv[:3])),
+                              tuple(abs(a - b) > 1e-12 * max(1.0, abs(a))
+                                    for a, b in zip(raw_w, pw[:3])))
             self._v.p, self._w.p = pv[:n], pw[:n]
             self._theta_t = (t1, t2, t3, t4, t5, t6)
             self._theta = None
             self._offset = (dv, dw)
         return used
+
+
+class DelaySearch:
+    """
+    One :class:`RlsEstimator` per candidate input delay; the best recent predictor is in use.
+
+    Same interface as :class:`RlsEstimator` (it delegates to the estimator in use). Each
+    candidate ``d`` in 0 .. ``delay_max`` sees the same data; after every sample the
+    forgetting-weighted mean squared one-step prediction error of each (``w`` weighted by half
+    the wheel separation, so both channels are rim speeds) is updated over ``memory`` seconds,
+    and the estimator in use changes when another one predicts ``1 - hysteresis`` better.
+
+    Parameters
+    ----------
+    theta0 : Theta
+        Initial estimate.
+    dt : float
+        Control period [s].
+    gains : RlsGains
+        Settings; ``delay_steps`` is the first delay in use.
+    memory : float
+        Averaging time of the prediction errors [s].
+    hysteresis : float
+        Relative improvement needed to switch.
+
+    """
+
+    def __init__(self, theta0, dt=0.02, gains=None, memory=5.0, hysteresis=0.2):
+        self.gains = gains if gains is not None else RlsGains()
+        self.dt = float(dt)
+        self._ests = [RlsEstimator(theta0, dt, replace(self.gains, delay_steps=d))
+                      for d in range(self.gains.delay_max + 1)]
+        self._alpha = min(1.0, self.dt / memory)
+        self._hyst = hysteresis
+        self.reset(theta0)
+
+    @property
+    def delay(self):
+        """Return the input delay in use [periods]."""
+        return self._active
+
+    @property
+    def scores(self):
+        """Return each candidate's mean squared prediction error (index = delay)."""
+        return tuple(self._score)
+
+    def reset(self, theta0=None):
+        """Restart every candidate (see :meth:`RlsEstimator.reset`)."""
+        for e in self._ests:
+            e.reset(theta0)
+        self._active = min(self.gains.delay_steps, self.gains.delay_max)
+        self._score = [0.0] * len(self._ests)
+        self._n = 0
+
+    def interrupt(self):
+        """Cut the data stream of every candidate."""
+        for e in self._ests:
+            e.interrupt()
+
+    def update(self, t, x, u_applied):
+        """
+        Take one control period of data (see :meth:`RlsEstimator.update`).
+
+        Returns
+        -------
+        bool
+            True when the estimator in use took the sample.
+
+        """
+        used = False
+        a = self._alpha
+        for d, e in enumerate(self._ests):
+            u = e.update(t, x, u_applied)
+            if u:
+                ev, ew = e.prediction_error
+                ew *= 0.115
+                self._score[d] += a * (ev * ev + ew * ew - self._score[d])
+            used = used or (d == self._active and u)
+        if used:
+            self._n += 1
+            best = min(range(len(self._score)), key=self._score.__getitem__)
+            if self._n > 1.0 / a and \
+                    self._score[best] < (1.0 - self._hyst) * self._score[self._active]:
+                self._active = best
+        return used
+
+    def __getattr__(self, name):
+        # everything else (theta, theta_tuple, offset, excitation, prediction_error,
+        # at_bounds, n_updates, theta0) from the estimator in use
+        if name.startswith('_'):
+            raise AttributeError(name)
+        return getattr(self._ests[self._active], name)
+
+
+def make_estimator(theta0, dt=0.02, gains=None):
+    """
+    Build the estimator the settings ask for.
+
+    Parameters
+    ----------
+    theta0 : Theta
+        Initial estimate.
+    dt : float
+        Control period [s].
+    gains : RlsGains, optional
+        Settings.
+
+    Returns
+    -------
+    RlsEstimator or DelaySearch
+        A :class:`DelaySearch` when ``delay_max > 0``.
+
+    """
+    g = gains if gains is not None else RlsGains()
+    if g.delay_max > 0:
+        return DelaySearch(theta0, dt, g)
+    return RlsEstimator(theta0, dt, g)

@@ -25,9 +25,14 @@ from typing import Callable
 
 from kobuki_mrac.core.base import BaseEffects, scheduled_theta, StepDisturbance, ThetaChange
 from kobuki_mrac.core.model import KobukiLimits, Theta, theta_set
+from kobuki_mrac.core.mrac import MracGains, PAPER_GAINS
+from kobuki_mrac.core.rls import PAPER_RLS, RlsGains
 from kobuki_mrac.core.trajectory import Circle, Lemniscate, RoundedSquare
+from kobuki_mrac.core.wheels import (BatteryRamp, floor, Lift, Obstacle, Payload, PlantChange,
+                                     WheelPlant)
 
-__all__ = ['Scenario', 'scenario_names', 'get_scenario', 'PAYLOAD_FACTORS']
+__all__ = ['Scenario', 'scenario_names', 'get_scenario', 'PAYLOAD_FACTORS', 'PAYLOAD',
+           'FAULT_SCENARIOS']
 
 #: initial estimate of the Kobuki scenarios, relative to the truth
 _ESTIMATE_ERROR = (1.3, 0.8, 1.0, 1.0, 1.0, 1.0)
@@ -59,7 +64,19 @@ class Scenario:
     disturbances : tuple of StepDisturbance
         Input disturbances.
     effects : BaseEffects
-        Kobuki effects of the simulated base.
+        Command path and sensing of the simulated base (every Kobuki effect on the kobuki-* and
+        fault scenarios, none on the paper's).
+    plant : str
+        The default plant: ``wheels`` (core.wheels) or ``theta`` (core.base).
+    wheel_plant : WheelPlant
+        The wheel plant at t = 0.
+    events : tuple
+        Wheel plant events (payload, floor, battery, obstacle, lift).
+    fault : tuple of float or None
+        ``(t0, t1)`` of the fault a fault scenario is about; tracking must be back 5 s after.
+    mrac_gains, rls_gains : MracGains, RlsGains or None
+        The compensator's gains for this scenario (None: the robot defaults); the paper's
+        scenarios use :data:`kobuki_mrac.core.mrac.PAPER_GAINS` and ``PAPER_RLS``.
     start : tuple of float or None
         Start state ``[x, y, yaw, v, w]``; None: at rest on the reference's initial pose.
     dt : float
@@ -80,6 +97,12 @@ class Scenario:
     effects: BaseEffects = field(default_factory=BaseEffects)
     start: tuple = None
     dt: float = 0.02
+    plant: str = 'theta'
+    wheel_plant: WheelPlant = field(default_factory=WheelPlant)
+    events: tuple = ()
+    fault: tuple = None
+    mrac_gains: MracGains = None
+    rls_gains: RlsGains = None
 
     def start_state(self):
         """
@@ -103,6 +126,11 @@ class Scenario:
 
 #: the `kobuki-payload` change: +5 kg slightly off the axle (theta1 x 2.4, theta2 x 2.0)
 PAYLOAD_FACTORS = {'theta1': 2.4, 'theta2': 2.0, 'theta3': -0.01, 'theta5': 0.02}
+
+
+#: the wheel plant's payload of ``kobuki-payload``: 5 kg (the documented maximum on a hard
+#: floor), 5 cm ahead of the axle
+PAYLOAD = Payload(5.0, x=0.05)
 
 
 def _payload(theta):
@@ -137,29 +165,57 @@ def _scenarios():
     p3dx = theta_set('pioneer3dx')
     unl = KobukiLimits.unlimited()
     lim = KobukiLimits()
+    eight0 = (0.0, 0.0, _eight().sample(0.0).yaw, 0.0, 0.0)
+    KOBUKI = BaseEffects.kobuki()  # noqa: N806 (a constant of this table)
     out = [
         Scenario('paper-circle', 'Section 5: circle R = 2 m, v_r = 2 m/s, w_r = 1 rad/s, '
                  'Pioneer 3-DX plant, limits off', _paper_circle, p3dx, kob, unl, 40.0,
-                 (10.0, 40.0)),
+                 (10.0, 40.0), mrac_gains=PAPER_GAINS, rls_gains=PAPER_RLS),
         Scenario('paper-disturbance', 'Section 5 second run: +0.5 on v_ref from 15 s, +0.5 on '
                  'w_ref from 10 s', _paper_circle, p3dx, kob, unl, 40.0, (20.0, 40.0),
-                 disturbances=(StepDisturbance(15.0, dv=0.5), StepDisturbance(10.0, dw=0.5))),
+                 disturbances=(StepDisturbance(15.0, dv=0.5), StepDisturbance(10.0, dw=0.5)),
+                 mrac_gains=PAPER_GAINS, rls_gains=PAPER_RLS),
         Scenario('kobuki-eight', 'Figure eight A = 0.75 m, T = 20 s (v_r <= 0.53 m/s), Kobuki '
                  'limits, 3 laps', _eight, kob, kob0, lim, 60.0, (20.0, 60.0),
-                 start=(0.0, 0.0, _eight().sample(0.0).yaw, 0.0, 0.0)),
+                 start=eight0, plant='wheels', effects=KOBUKI),
         Scenario('kobuki-payload', 'kobuki-eight with +5 kg slightly off the axle put on at '
                  't = 20 s', _eight, kob, kob0, lim, 60.0, (25.0, 60.0),
-                 schedule=(ThetaChange(20.0, _payload(kob)),),
-                 start=(0.0, 0.0, _eight().sample(0.0).yaw, 0.0, 0.0)),
+                 schedule=(ThetaChange(20.0, _payload(kob)),), start=eight0, plant='wheels', effects=KOBUKI,
+                 events=(PlantChange(20.0, payload=PAYLOAD),)),
         Scenario('kobuki-circle', 'Circle R = 1 m at 0.3 m/s for 10 minutes: not persistently '
-                 'exciting', _kobuki_circle, kob, kob0, lim, 600.0, (20.0, 600.0)),
+                 'exciting', _kobuki_circle, kob, kob0, lim, 600.0, (20.0, 600.0),
+                 plant='wheels', effects=KOBUKI),
         Scenario('kobuki-square', 'Rounded square (1.5 m sides, continuous curvature) at '
-                 '0.3 m/s, 3 laps', _square, kob, kob0, lim, 60.0, (20.0, 60.0)),
+                 '0.3 m/s, 3 laps', _square, kob, kob0, lim, 60.0, (20.0, 60.0), plant='wheels', effects=KOBUKI),
         Scenario('kobuki-eight-fast', 'Aggressive figure eight A = 0.9 m, T = 19 s, near the '
                  'Kobuki limits', _eight_fast, kob, kob0, lim, 57.0, (19.0, 57.0),
-                 start=(0.0, 0.0, _eight_fast().sample(0.0).yaw, 0.0, 0.0)),
+                 start=(0.0, 0.0, _eight_fast().sample(0.0).yaw, 0.0, 0.0), plant='wheels', effects=KOBUKI),
+        # what a TurtleBot2 meets (wheel plant only: the theta plant has no such events)
+        Scenario('fault-stall', 'kobuki-eight, both wheels blocked by an obstacle from 25 s to '
+                 '27 s (the current limit holds them)', _eight, kob, kob0, lim, 60.0,
+                 (20.0, 60.0), start=eight0, plant='wheels', effects=KOBUKI, events=(Obstacle(25.0, 27.0),),
+                 fault=(25.0, 27.0)),
+        Scenario('fault-lift', 'kobuki-eight, the robot lifted for 0.5 s at 25 s (wheels spin '
+                 'free)', _eight, kob, kob0, lim, 60.0, (20.0, 60.0), start=eight0,
+                 plant='wheels', effects=KOBUKI, events=(Lift(25.0, 25.5),), fault=(25.0, 25.5)),
+        Scenario('fault-battery', 'kobuki-eight while the battery sags from 16.8 V to 13.2 V',
+                 _eight, kob, kob0, lim, 60.0, (20.0, 60.0), start=eight0, plant='wheels', effects=KOBUKI,
+                 wheel_plant=WheelPlant(battery_voltage=16.8),
+                 events=(BatteryRamp(0.0, 60.0, 13.2),), fault=(0.0, 60.0)),
+        Scenario('fault-floor', 'kobuki-eight from carpet onto a hard floor at 30 s', _eight, kob,
+                 kob0, lim, 60.0, (20.0, 60.0), start=eight0, plant='wheels', effects=KOBUKI,
+                 wheel_plant=WheelPlant(floor=floor('carpet')),
+                 events=(PlantChange(30.0, floor=floor('hard')),), fault=(30.0, 30.0)),
+        Scenario('fault-payload', 'kobuki-eight with 5 kg put on at 20 s and taken off at 40 s',
+                 _eight, kob, kob0, lim, 60.0, (20.0, 60.0), start=eight0, plant='wheels', effects=KOBUKI,
+                 events=(PlantChange(20.0, payload=PAYLOAD), PlantChange(40.0, payload=Payload())),
+                 fault=(40.0, 40.0)),
     ]
     return {s.name: s for s in out}
+
+
+#: the fault scenarios (wheel plant)
+FAULT_SCENARIOS = ('fault-stall', 'fault-lift', 'fault-battery', 'fault-floor', 'fault-payload')
 
 
 def scenario_names():

@@ -36,9 +36,10 @@ from kobuki_mrac.core.kinematic import KinematicController
 from kobuki_mrac.core.martins import MartinsCompensator
 from kobuki_mrac.core.model import rk4_step, unicycle
 from kobuki_mrac.core.mrac import MODES, MracCompensator
+from kobuki_mrac.core.wheels import WheelBase
 
-__all__ = ['TRACE_COLUMNS', 'KINEMATIC_CONTROLLERS', 'CONTROLLERS', 'Trace', 'SimConfig',
-           'simulate', 'make_kinematic', 'excite_open_loop']
+__all__ = ['TRACE_COLUMNS', 'KINEMATIC_CONTROLLERS', 'CONTROLLERS', 'PLANTS', 'Trace',
+           'SimConfig', 'simulate', 'make_kinematic', 'make_base', 'excite_open_loop']
 
 TRACE_COLUMNS = (
     ('t', 'x', 'y', 'yaw', 'v', 'w', 'x_ref', 'y_ref', 'yaw_ref', 'v_ref', 'w_ref',
@@ -53,6 +54,10 @@ KINEMATIC_CONTROLLERS = ('tangent', 'dfl')
 
 #: the compensators the simulator runs: the MRAC modes and the Martins et al. 2008 baseline
 CONTROLLERS = MODES + ('martins',)
+
+#: the simulated bases: ``wheels`` (core.wheels, the drive train and the firmware PID) and
+#: ``theta`` (core.base, the controller's own first-order model)
+PLANTS = ('wheels', 'theta')
 
 
 @dataclass
@@ -149,6 +154,8 @@ class SimConfig:
         Override of the scenario's base effects.
     perfect_plant : bool
         A base that follows its command at once (the "floor" reference).
+    plant : str or None
+        ``wheels`` or ``theta``; None: the scenario's (``Scenario.plant``).
     mrac_gains, rls_gains, kinematic_gains, dfl_gains, martins_gains : optional
         Overrides of the default gains.
     substeps : int
@@ -162,6 +169,7 @@ class SimConfig:
     seed: int = 0
     effects: BaseEffects = None
     perfect_plant: bool = False
+    plant: str = None
     mrac_gains: object = None
     rls_gains: object = None
     kinematic_gains: object = None
@@ -176,9 +184,45 @@ class SimConfig:
         if self.kinematic not in KINEMATIC_CONTROLLERS:
             raise ValueError(f'unknown kinematic controller {self.kinematic!r}; known: '
                              f'{", ".join(KINEMATIC_CONTROLLERS)}')
+        if self.plant is not None and self.plant not in PLANTS:
+            raise ValueError(f'unknown plant {self.plant!r}; known: {", ".join(PLANTS)}')
         if self.duration is not None and not (math.isfinite(self.duration)
                                               and self.duration > 0.0):
             raise ValueError(f'duration must be > 0, got {self.duration!r}')
+
+
+def make_base(scenario, plant=None, effects=None, seed=0, substeps=2):
+    """
+    Build the simulated base of a scenario.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Its plant, limits, schedule or events and disturbances.
+    plant : str, optional
+        ``wheels`` or ``theta`` (default: the scenario's).
+    effects : BaseEffects, optional
+        Override of the command path and sensing (default: the scenario's).
+    seed : int
+        Seed of the sensing noise.
+    substeps : int
+        RK4 substeps of the theta plant.
+
+    Returns
+    -------
+    KobukiBase
+        A :class:`KobukiBase` (theta) or :class:`WheelBase` (wheels), not yet reset.
+
+    """
+    sc = scenario
+    kind = plant if plant is not None else sc.plant
+    if kind not in PLANTS:
+        raise ValueError(f'unknown plant {kind!r}; known: {", ".join(PLANTS)}')
+    if kind == 'wheels':
+        return WheelBase(sc.wheel_plant, sc.limits, effects if effects is not None else sc.effects,
+                         sc.events, sc.disturbances, seed=seed)
+    return KobukiBase(sc.theta_true, sc.limits, effects if effects is not None else sc.effects,
+                      sc.schedule, sc.disturbances, seed=seed, substeps=substeps)
 
 
 def make_kinematic(kind, limits, dt, kinematic_gains=None, dfl_gains=None):
@@ -232,7 +276,7 @@ class _PerfectBase:
     ground_truth = property(measure)
 
 
-def simulate(scenario, config=None):
+def simulate(scenario, config=None, supervisor=None):
     """
     Run a scenario in closed loop.
 
@@ -242,6 +286,9 @@ def simulate(scenario, config=None):
         What to run (:func:`kobuki_mrac.core.scenarios.get_scenario`).
     config : SimConfig, optional
         Controller choice and overrides.
+    supervisor : object, optional
+        Called as ``supervisor.update(t, u_c, out, comp)`` after every compensator step (the
+        application layer's :class:`kobuki_mrac.app.supervisor.AdaptationSupervisor`).
 
     Returns
     -------
@@ -259,16 +306,16 @@ def simulate(scenario, config=None):
     if cfg.perfect_plant:
         base = _PerfectBase(s0)
     else:
-        base = KobukiBase(sc.theta_true, sc.limits,
-                          cfg.effects if cfg.effects is not None else sc.effects,
-                          sc.schedule, sc.disturbances, seed=cfg.seed, substeps=cfg.substeps)
+        base = make_base(sc, cfg.plant, cfg.effects, cfg.seed, cfg.substeps)
         base.reset(s0)
     kin = make_kinematic(cfg.kinematic, sc.limits, dt, cfg.kinematic_gains, cfg.dfl_gains)
     if cfg.controller == 'martins' and not cfg.perfect_plant:
         comp = MartinsCompensator(sc.theta0, cfg.martins_gains, sc.limits, dt)
     else:
         comp = MracCompensator(sc.theta0, 'kinematic' if cfg.perfect_plant else cfg.controller,
-                               cfg.mrac_gains, cfg.rls_gains, sc.limits, dt)
+                               cfg.mrac_gains if cfg.mrac_gains is not None else sc.mrac_gains,
+                               cfg.rls_gains if cfg.rls_gains is not None else sc.rls_gains,
+                               sc.limits, dt)
     comp.reset((s0[3], s0[4]))
     kin.reset(s0[:3], s0[3:])
     rows = np.empty((n, len(TRACE_COLUMNS)))
@@ -281,6 +328,8 @@ def simulate(scenario, config=None):
         ref = traj.sample(t)
         ko = kin.update(t, q, ref, x)
         out = comp.update(t, x, (ko.v_c, ko.w_c))
+        if supervisor is not None:
+            supervisor.update(t, (ko.v_c, ko.w_c), out, comp)
         base.command(t, out.v_cmd, out.w_cmd)
         rows[k, :17] = (t, gt[1], gt[2], gt[3], gt[4], gt[5], ref.x, ref.y, ref.yaw, ref.v,
                         ref.w, ko.v_c, ko.w_c, out.v_m, out.w_m, out.v_cmd, out.w_cmd)
@@ -289,10 +338,14 @@ def simulate(scenario, config=None):
         rows[k, 31:] = (ko.e1, ko.e2, ko.e3, m[1], m[2], m[3], m[4], m[5],
                         float(out.saturated), float(out.adapting))
         base.step(dt)
+    plant = 'perfect' if cfg.perfect_plant else (cfg.plant or sc.plant)
     meta = {'scenario': sc.name, 'controller': cfg.controller, 'kinematic': cfg.kinematic,
             'seed': cfg.seed, 'dt': dt, 'duration': duration,
-            'perfect_plant': cfg.perfect_plant,
-            'effects': (cfg.effects if cfg.effects is not None else sc.effects).as_dict()}
+            'perfect_plant': cfg.perfect_plant, 'plant': plant,
+            'effects': (base.effects if not cfg.perfect_plant else sc.effects).as_dict()}
+    if supervisor is not None:
+        meta['supervisor'] = {'n_fallbacks': supervisor.n_fallbacks,
+                              'events': [(t, s, list(r)) for t, s, r in supervisor.events]}
     return Trace(rows, TRACE_COLUMNS, meta)
 
 
