@@ -305,7 +305,7 @@ class AdaptationSupervisor:
 
         """
         p = self.params
-        if not p.enabled or comp.mode != 'mrac':
+        if not p.enabled or getattr(comp, 'mode', None) != 'mrac':
             return SupervisorStatus(self.state, (), False, self.n_fallbacks)
         if self._theta0 is None:
             self._theta0 = tuple(comp.theta0.as_array().tolist())

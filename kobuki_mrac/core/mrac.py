@@ -37,6 +37,12 @@ Decisions where the paper is silent (each documented in the README):
   model is hedged by what the saturation removed, ``B_hat (u_sat - u_ref)`` (pseudo-control
   hedging, Johnson & Calise), so it does not run away from what the base can do.
 - The reference model is integrated exactly over the control period (zero-order hold).
+- **No positive velocity feedback.** ``l1`` and ``l4`` are projected onto ``>= 0`` with
+  ``m1 - l1`` and ``m4 - l4`` (the closed loop's DC gain) kept. A base estimated faster than the
+  reference model would need ``l < 0``: positive feedback that slows it down to the model. On
+  the wheel plant a stiff wheel loop (PID gains x1.5) is fitted by a first-order model with a
+  time constant at its lower bound, and that positive feedback, delayed by a packet, chattered
+  (command variation 8 x the kinematic command's).
 
 Modes: ``mrac`` (the adaptive scheme), ``fixed`` (``theta_c = theta_c^0(theta0, w)``, no
 adaptation: a non-adaptive model-following controller), ``kinematic`` (``u_ref = u_c``).
@@ -486,6 +492,14 @@ class MracCompensator:
             if direct:
                 theta_c = tuple(a + b for a, b in zip(theta_c, d))
             m1, m2, m3, m4, l1, l2, l3, l4 = theta_c
+            # no positive velocity feedback (projection onto l1, l4 >= 0, m - l kept: the DC
+            # gain): a plant estimated faster than the reference model would otherwise be
+            # slowed down to it by positive feedback, which a delay turns into chatter
+            if l1 < 0.0:
+                m1, l1 = m1 - l1, 0.0
+            if l4 < 0.0:
+                m4, l4 = m4 - l4, 0.0
+            theta_c = (m1, m2, m3, m4, l1, l2, l3, l4)
             d1, d2 = self.rls.offset if direct else (0.0, 0.0)
             u1 = m1 * vc + m2 * wc - l1 * v - l2 * w + c1 * du1 / beta1 - d1
             u2 = m3 * vc + m4 * wc - l3 * v - l4 * w + c2 * du2 / beta2 - d2

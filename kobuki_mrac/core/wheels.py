@@ -46,11 +46,13 @@ midpoint, wheel force ``F_i = tau_i / r`` and the wheel plus reflected rotor ine
 ``L / R = 0.97 ms`` is below the integration step, so the inductance is neglected (stated here,
 not hidden). The wheel torque is ``eta N K_t i`` minus the gearbox friction.
 
-Integration. The back-EMF damping and the slopes at zero of the regularised Coulomb terms form a
-linear system that is integrated exactly over each substep (zero-order hold of the PWM duty, the
-firmware's own hold); the remainder (duty input, friction beyond its slope at zero, the
-couplings, the current-limit correction) is held over the substep. The firmware PID runs at
-:attr:`FirmwarePid.rate` (default 100 Hz, two updates per 20 ms packet).
+Integration. The PWM duty is held between PID updates (the firmware's own zero-order hold). Over
+each mechanical substep an exponential integrator is exact for the linear part of the local
+linearisation (the slope of each wheel's force at its current speed: back-EMF damping while the
+current is not limited, viscous friction, the regularised Coulomb friction; the scrub) and holds
+the rest (second order in the step, and stable however stiff the friction is near zero speed).
+The firmware PID runs at :attr:`FirmwarePid.rate` (default 100 Hz, two updates per 20 ms
+packet).
 
 Every constant below carries its source (the Kobuki documentation: kobuki_documentation's
 anatomy, conversions and specifications pages; kobuki_core's protocol for the PID gains) or the
@@ -62,7 +64,6 @@ import math
 from typing import Optional
 
 import numpy as np
-from scipy.linalg import expm
 
 from kobuki_mrac.core.base import BaseEffects, KobukiBase
 from kobuki_mrac.core.model import KobukiGeometry, KobukiLimits
@@ -419,7 +420,7 @@ class WheelPlant:
     battery_voltage: float = 15.5
     friction_speed: float = 0.005
     geometry: KobukiGeometry = field(default_factory=KobukiGeometry)
-    substeps: int = 1
+    substeps: int = 2
 
     def __post_init__(self):
         for name, cls in (('motor', Motor), ('gearbox', Gearbox), ('body', Body),
@@ -562,9 +563,9 @@ _EVENT_TYPES = (PlantChange, BatteryRamp, Obstacle, Lift)
 
 
 class _Config:
-    """The mechanics in force for one (payload, floor, substep): matrices and constants."""
+    """The mechanics in force for one (payload, floor): constants of :meth:`WheelBase._mechanics`."""
 
-    def __init__(self, plant, payload, flr, h):
+    def __init__(self, plant, payload, flr):
         mo, gb, bo, geo = plant.motor, plant.gearbox, plant.body, plant.geometry
         r, hb = geo.wheel_radius, 0.5 * geo.wheel_separation
         n = gb.ratio
@@ -574,53 +575,63 @@ class _Config:
         i_o = (bo.base_yaw_inertia + bo.top_yaw_inertia + payload.yaw_inertia
                + payload.mass * (payload.x ** 2 + payload.y ** 2))
         j = bo.wheel_inertia + n * n * mo.rotor_inertia
-        vs = plant.friction_speed
-        # force per unit of duty at the rim, per volt: eta N K_t / (R r)
-        self.k_duty = gb.efficiency * n * mo.torque_constant / (mo.resistance * r)
         self.k_cur = gb.efficiency * n * mo.torque_constant / r   # rim force per ampere
         self.emf = mo.back_emf * n / r                            # motor volts per rim m/s
         self.r_arm = mo.resistance
         self.i_max = mo.current_limit
-        # rim damping of one wheel: back-EMF and gearbox viscous friction
-        c_lin = (gb.efficiency * n * n * mo.torque_constant * mo.back_emf / mo.resistance
-                 + gb.viscous) / (r * r)
-        # Coulomb force of one wheel on the floor (gearbox + half the rolling resistance)
+        # rim damping of one wheel through its motor current (while not limited)
+        self.c_emf = self.k_cur * self.emf / mo.resistance
+        self.c_visc = gb.viscous / (r * r)
+        # Coulomb force of one wheel (gearbox + half the rolling resistance), and lifted
         self.f_c = gb.coulomb_torque / r + 0.5 * flr.rolling_resistance * m * G
         self.f_c_free = gb.coulomb_torque / r
         self.m_s = flr.scrub * m * G
-        self.vs = vs
-        self.ws = vs / hb
-        self.c_w = c_lin + self.f_c / vs      # linear part of one wheel (slope at zero included)
-        self.c_scrub = self.m_s / self.ws
+        self.vs = plant.friction_speed
+        self.ws = plant.friction_speed / hb
         self.m = m
-        self.bx = bx
+        self.mbx = m * bx
         self.hb = hb
-        self.c_lin = c_lin
-        self.c_visc = gb.viscous / (r * r)  # the part of c_lin outside the motor current
-        mass = np.array([[m + 2.0 * j / (r * r), -m * by],
-                         [-m * by, i_o + j * 2.0 * hb * hb / (r * r)]])
-        damp = np.diag([2.0 * self.c_w, 2.0 * self.c_w * hb * hb + self.c_scrub])
-        minv = np.linalg.inv(mass)
-        self.phi, self.psi = _zoh(-minv @ damp, minv, h)
+        mass = ((m + 2.0 * j / (r * r), -m * by), (-m * by, i_o + j * 2.0 * hb * hb / (r * r)))
+        det = mass[0][0] * mass[1][1] - mass[0][1] * mass[1][0]
         self.mass = mass
-        # a free wheel (robot lifted): rim "mass" J / r^2, its own damping
-        mw = j / (r * r)
-        cf = c_lin + self.f_c_free / vs
-        self.free_a = math.exp(-cf * h / mw)
-        self.free_b = (1.0 - self.free_a) / cf
-        self.c_free = cf
-        self.j_rim = mw
+        self.minv = ((mass[1][1] / det, -mass[0][1] / det), (-mass[1][0] / det, mass[0][0] / det))
+        self.j_rim = j / (r * r)   # a free wheel's rim "mass" (robot lifted)
 
 
-def _zoh(a, b, h):
-    """Exact zero-order-hold discretisation: ``(expm(a h), int_0^h expm(a s) ds b)``."""
-    n, k = a.shape[0], b.shape[1]
-    aug = np.zeros((n + k, n + k))
-    aug[:n, :n] = a
-    aug[:n, n:] = b
-    e = expm(aug * h)
-    phi, psi = e[:n, :n], e[:n, n:]
-    return (tuple(float(x) for x in phi.ravel()), tuple(float(x) for x in psi.ravel()))
+def _phi_functions(a, h):
+    """
+    Return ``(expm(a h), int_0^h expm(a s) ds)`` of a 2 x 2 matrix with real eigenvalues.
+
+    Closed form (Sylvester's formula; its confluent limit when the eigenvalues meet), in plain
+    floats: the hot path of the wheel plant.
+    """
+    a00, a01, a10, a11 = a
+    tr = a00 + a11
+    det = a00 * a11 - a01 * a10
+    disc = max(0.0, 0.25 * tr * tr - det)
+    sq = math.sqrt(disc)
+    l1, l2 = 0.5 * tr + sq, 0.5 * tr - sq
+    exp = math.exp
+    if sq * h > 1e-6:
+        e1, e2 = exp(l1 * h), exp(l2 * h)
+        g1 = (e1 - 1.0) / l1 if abs(l1 * h) > 1e-9 else h
+        g2 = (e2 - 1.0) / l2 if abs(l2 * h) > 1e-9 else h
+        # f(A) = c0 I + c1 A with c1 = (f1 - f2) / (l1 - l2), c0 = f1 - c1 l1
+        d = l1 - l2
+        c1e, c1g = (e1 - e2) / d, (g1 - g2) / d
+        c0e, c0g = e1 - c1e * l1, g1 - c1g * l1
+    else:
+        lam = 0.5 * tr
+        e = exp(lam * h)
+        if abs(lam * h) > 1e-9:
+            g = (e - 1.0) / lam
+            dg = (h * e - g) / lam
+        else:
+            g, dg = h, 0.5 * h * h
+        c1e, c1g = h * e, dg
+        c0e, c0g = e - c1e * lam, g - c1g * lam
+    return ((c0e + c1e * a00, c1e * a01, c1e * a10, c0e + c1e * a11),
+            (c0g + c1g * a00, c1g * a01, c1g * a10, c0g + c1g * a11))
 
 
 class WheelBase(KobukiBase):
@@ -725,11 +736,11 @@ class WheelBase(KobukiBase):
                 contact = 'blocked' if isinstance(e, Obstacle) else 'lifted'
         return payload, flr, volt, contact
 
-    def _config(self, payload, flr, h):
-        key = (payload, flr, h)
+    def _config(self, payload, flr):
+        key = (payload, flr)
         cfg = self._cache.get(key)
         if cfg is None:
-            cfg = self._cache[key] = _Config(self.plant, payload, flr, h)
+            cfg = self._cache[key] = _Config(self.plant, payload, flr)
         return cfg
 
     def _advance(self, t, u, dt):
@@ -745,7 +756,7 @@ class WheelBase(KobukiBase):
         kp, ki, kd = pid.kp, pid.ki, pid.kd
         for k in range(n):
             payload, flr, volt, contact = self.conditions_at(t + k * h)
-            cfg = self._config(payload, flr, hm)
+            cfg = self._config(payload, flr)
             duties = []
             for i in (0, 1):
                 ticks = math.floor(self.s[5 + i] / mpt)
@@ -768,6 +779,15 @@ class WheelBase(KobukiBase):
                 self._mechanics(cfg, duties, volt, contact, hm, hb)
 
     def _mechanics(self, cfg, duties, volt, contact, h, hb):
+        """
+        Advance the mechanics by ``h`` with the duties held.
+
+        An exponential integrator on the local linearisation: each wheel's rim force
+        ``F_i(v_i)`` (motor current with its limit, gearbox and floor friction) is split into
+        its slope ``-s_i`` at the current speed, integrated exactly with the body's mass matrix,
+        and the rest, held over the step (exact for the linear parts, second order otherwise,
+        and stable however stiff the friction is near zero speed).
+        """
         s = self.s
         if contact == 'blocked':
             # wheels held by the obstacle: the current limit holds them, nothing moves
@@ -776,6 +796,7 @@ class WheelBase(KobukiBase):
             s[3] = s[4] = 0.0
             self._was_lifted = False
             return
+        tanh = math.tanh
         if contact == 'lifted':
             if not self._was_lifted:
                 self._free = [s[3] + hb * s[4], s[3] - hb * s[4]]
@@ -783,12 +804,11 @@ class WheelBase(KobukiBase):
             cur = []
             for i in (0, 1):
                 vi = self._free[i]
-                i_lin = (duties[i] * volt - cfg.emf * vi) / cfg.r_arm
-                i_c = max(-cfg.i_max, min(cfg.i_max, i_lin))
+                f, slope, i_c = self._wheel_force(cfg, duties[i], volt, vi, cfg.f_c_free)
                 cur.append(i_c)
-                f = (cfg.k_cur * i_c - cfg.c_visc * vi
-                     - cfg.f_c_free * math.tanh(vi / cfg.vs) + cfg.c_free * vi)
-                v1 = cfg.free_a * vi + cfg.free_b * f
+                lam = slope / cfg.j_rim
+                a = math.exp(-lam * h)
+                v1 = a * vi + (1.0 - a) / lam * (f + slope * vi) / cfg.j_rim
                 s[5 + i] += 0.5 * h * (vi + v1)
                 self._free[i] = v1
             self.current = tuple(cur)
@@ -799,25 +819,30 @@ class WheelBase(KobukiBase):
             v, w = self._touchdown(cfg)
             self._was_lifted = False
         vr, vl = v + hb * w, v - hb * w
-        tanh = math.tanh
-        forces = []
-        cur = []
-        for d, vi in ((duties[0], vr), (duties[1], vl)):
-            i_lin = (d * volt - cfg.emf * vi) / cfg.r_arm
-            i_c = max(-cfg.i_max, min(cfg.i_max, i_lin))
-            cur.append(i_c)
-            # total rim force minus its linear part (-c_w vi), which the ZOH step integrates
-            forces.append(cfg.k_cur * i_c - cfg.c_visc * vi - cfg.f_c * tanh(vi / cfg.vs)
-                          + cfg.c_w * vi)
-        self.current = tuple(cur)
-        fr, fl = forces
-        mbx = cfg.m * cfg.bx
-        q1 = fr + fl + mbx * w * w
-        q2 = hb * (fr - fl) - mbx * v * w - cfg.m_s * tanh(w / cfg.ws) + cfg.c_scrub * w
-        p0, p1, p2, p3 = cfg.phi
-        g0, g1, g2, g3 = cfg.psi
-        v1 = p0 * v + p1 * w + g0 * q1 + g1 * q2
-        w1 = p2 * v + p3 * w + g2 * q1 + g3 * q2
+        fr, sr, ir = self._wheel_force(cfg, duties[0], volt, vr, cfg.f_c)
+        fl, sl, il = self._wheel_force(cfg, duties[1], volt, vl, cfg.f_c)
+        self.current = (ir, il)
+        ts = tanh(w / cfg.ws)
+        m_scrub = cfg.m_s * ts
+        s_scrub = cfg.m_s / cfg.ws * (1.0 - ts * ts)
+        # generalized forces and their slopes in (v, w): D = [[sr + sl, hb (sr - sl)],
+        # [hb (sr - sl), hb^2 (sr + sl) + s_scrub]]
+        q1 = fr + fl + cfg.mbx * w * w
+        q2 = hb * (fr - fl) - cfg.mbx * v * w - m_scrub
+        d00 = sr + sl
+        d01 = hb * (sr - sl)
+        d11 = hb * hb * d00 + s_scrub
+        # held part: q + D x (the slope is integrated exactly)
+        r1 = q1 + d00 * v + d01 * w
+        r2 = q2 + d01 * v + d11 * w
+        (n00, n01), (n10, n11) = cfg.minv
+        a = (-(n00 * d00 + n01 * d01), -(n00 * d01 + n01 * d11),
+             -(n10 * d00 + n11 * d01), -(n10 * d01 + n11 * d11))
+        (p0, p1, p2, p3), (g0, g1, g2, g3) = _phi_functions(a, h)
+        b1 = n00 * r1 + n01 * r2
+        b2 = n10 * r1 + n11 * r2
+        v1 = p0 * v + p1 * w + g0 * b1 + g1 * b2
+        w1 = p2 * v + p3 * w + g2 * b1 + g3 * b2
         vm, wm = 0.5 * (v + v1), 0.5 * (w + w1)
         yaw_m = s[2] + 0.5 * h * wm
         s[0] += h * vm * math.cos(yaw_m)
@@ -827,6 +852,21 @@ class WheelBase(KobukiBase):
         s[5] += h * (vm + hb * wm)
         s[6] += h * (vm - hb * wm)
 
+    @staticmethod
+    def _wheel_force(cfg, duty, volt, vi, f_c):
+        """Rim force of one wheel, its slope ``-dF/dv`` at ``vi`` and the motor current."""
+        i_lin = (duty * volt - cfg.emf * vi) / cfg.r_arm
+        th = math.tanh(vi / cfg.vs)
+        slope = cfg.c_visc + f_c / cfg.vs * (1.0 - th * th)
+        if i_lin > cfg.i_max:
+            i_c = cfg.i_max
+        elif i_lin < -cfg.i_max:
+            i_c = -cfg.i_max
+        else:
+            i_c = i_lin
+            slope += cfg.c_emf
+        return cfg.k_cur * i_c - cfg.c_visc * vi - f_c * th, slope, i_c
+
     def _touchdown(self, cfg):
         # the wheels' momentum is shared with the body (plastic contact)
         hb = cfg.hb
@@ -834,11 +874,8 @@ class WheelBase(KobukiBase):
         fr, fl = self._free
         p1 = jr * (fr + fl)
         p2 = jr * hb * (fr - fl)
-        mass = cfg.mass
-        det = mass[0, 0] * mass[1, 1] - mass[0, 1] * mass[1, 0]
-        v = (mass[1, 1] * p1 - mass[0, 1] * p2) / det
-        w = (-mass[1, 0] * p1 + mass[0, 0] * p2) / det
-        return float(v), float(w)
+        (n00, n01), (n10, n11) = cfg.minv
+        return n00 * p1 + n01 * p2, n10 * p1 + n11 * p2
 
 
 def step_response(plant=None, v=0.3, w=0.0, duration=1.5, dt=0.02, effects=None, events=()):
