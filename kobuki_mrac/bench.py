@@ -57,14 +57,20 @@ import time
 
 import numpy as np
 
+from kobuki_mrac.app.simulation import simulate_supervised
 from kobuki_mrac.cli import output_dir, UserError, write_json
-from kobuki_mrac.core.base import KobukiBase
-from kobuki_mrac.core.martins import MartinsCompensator, MartinsGains
+from kobuki_mrac.core.martins import MartinsCompensator
 from kobuki_mrac.core.metrics import tracking_metrics
-from kobuki_mrac.core.model import Theta, theta_set
+from kobuki_mrac.core.model import KobukiLimits, Theta, theta_set
 from kobuki_mrac.core.mrac import MracCompensator
-from kobuki_mrac.core.scenarios import get_scenario, scenario_names
-from kobuki_mrac.core.sim import make_kinematic, SimConfig, simulate
+from kobuki_mrac.core.rls import theta_to_arx
+from kobuki_mrac.core.scenarios import (draw_physical, get_scenario, robustness_family,
+                                        scenario_names)
+from kobuki_mrac.core.sim import (excite_open_loop, make_base, make_kinematic, SimConfig,
+                                  simulate)
+from kobuki_mrac.core.wheels import floor as wheel_floor
+from kobuki_mrac.core.wheels import Payload, step_response as wheel_step_response
+from kobuki_mrac.core.wheels import WheelBase, WheelPlant
 
 __all__ = ['CONTROLLERS', 'MC_CONTROLLERS', 'SECTIONS', 'main', 'machine_info',
            'simulate_controller', 'tracking_scenarios', 'run_tracking',
@@ -82,7 +88,8 @@ CONTROLLERS = {
 #: what the MRAC must beat on every kobuki-* scenario (mrac_dfl is ours, not a baseline)
 BASELINES = ('kinematic', 'fixed', 'martins')
 MC_CONTROLLERS = ('kinematic', 'fixed', 'mrac', 'martins')
-SECTIONS = ('tracking', 'montecarlo', 'compute', 'latency', 'speed')
+SECTIONS = ('tracking', 'robustness', 'montecarlo', 'identification', 'compute', 'latency',
+            'speed')
 
 #: the targets of issue 5
 TARGETS = {
@@ -95,6 +102,18 @@ TARGETS = {
 }
 MC_SCENARIO = 'kobuki-eight'
 MC_FAIL_RMS = 0.10  # m
+#: a fault scenario has recovered when the odometry position error stays below this [m]
+RECOVERY_ERROR = 0.02
+#: the wheel plant's targets: recovery after a fault [s], command variation over that of the
+#: kinematic-only command, payload ratios, identification, speed
+RECOVERY_MAX = 5.0
+TV_RATIO_MAX = 3.0
+PAYLOAD_VS_FIXED = 0.7
+PAYLOAD_VS_KINEMATIC = 0.5
+HELD_OUT_R2_MIN = 0.95
+WHEELS_OFFLINE_RTF = 200.0
+LOCKSTEP_RTF_WHEELS = 20.0
+MC_WALL_MAX = 60.0
 #: below this both RMS values are numerically zero [m]
 _ZERO = 1e-6
 _PERIOD_US = 20000.0
@@ -137,9 +156,12 @@ def machine_info():
 # ------------------------------------------------------------------ simulation
 
 
-def simulate_controller(scenario, controller, seed=0, duration=None):
+def simulate_controller(scenario, controller, seed=0, duration=None, plant=None):
     """
     Simulate a scenario with one of :data:`CONTROLLERS` or ``floor``.
+
+    The MRAC runs as on the robot: with the adaptation supervisor
+    (:func:`kobuki_mrac.app.simulation.simulate_supervised`).
 
     Parameters
     ----------
@@ -151,6 +173,8 @@ def simulate_controller(scenario, controller, seed=0, duration=None):
         Seed of the base's noise.
     duration : float, optional
         Override of the scenario duration [s].
+    plant : str, optional
+        ``wheels`` or ``theta`` (default: the scenario's).
 
     Returns
     -------
@@ -162,11 +186,15 @@ def simulate_controller(scenario, controller, seed=0, duration=None):
         return simulate(scenario, SimConfig(controller='kinematic', perfect_plant=True,
                                             duration=duration, seed=seed))
     if controller == 'mrac_dfl':
-        return simulate(scenario, SimConfig(controller='mrac', kinematic='dfl',
-                                            duration=duration, seed=seed))
-    if controller in ('kinematic', 'fixed', 'mrac', 'martins'):
+        return simulate_supervised(scenario, SimConfig(controller='mrac', kinematic='dfl',
+                                                       duration=duration, seed=seed,
+                                                       plant=plant))
+    if controller == 'mrac':
+        return simulate_supervised(scenario, SimConfig(controller='mrac', duration=duration,
+                                                       seed=seed, plant=plant))
+    if controller in ('kinematic', 'fixed', 'martins'):
         return simulate(scenario, SimConfig(controller=controller, duration=duration,
-                                            seed=seed))
+                                            seed=seed, plant=plant))
     raise ValueError(f'unknown controller {controller!r}; known: '
                      f'{", ".join(list(CONTROLLERS) + ["floor"])}')
 
@@ -181,30 +209,84 @@ def tracking_scenarios():
     Returns
     -------
     list of str
-        Every ``kobuki-*`` scenario and ``paper-circle``.
+        Every ``kobuki-*`` and ``fault-*`` scenario and ``paper-circle``.
 
     """
-    return [n for n in scenario_names() if n.startswith('kobuki-')] + ['paper-circle']
+    return [n for n in scenario_names() if n.startswith(('kobuki-', 'fault-'))] \
+        + ['paper-circle']
 
 
-def _row_metrics(trace, window):
+def _tv(x, t):
+    """Total variation per second of a sampled signal."""
+    return float(np.sum(np.abs(np.diff(x))) / (t[-1] - t[0])) if len(t) > 1 else 0.0
+
+
+def recovery_time(trace, t_end, threshold=RECOVERY_ERROR):
+    """
+    Time from ``t_end`` until the odometry position error stays below ``threshold``.
+
+    Parameters
+    ----------
+    trace : Trace
+        The run.
+    t_end : float
+        End of the fault [s].
+    threshold : float
+        [m].
+
+    Returns
+    -------
+    float
+        [s]; ``inf`` when the error is above the threshold at the end of the run.
+
+    """
+    t = trace['t']
+    err = np.hypot(trace['x_odom'] - trace['x_ref'], trace['y_odom'] - trace['y_ref'])
+    after = t >= t_end - 1e-9
+    bad = np.nonzero(after & (err > threshold))[0]
+    if not len(bad):
+        return 0.0
+    if bad[-1] == len(t) - 1:
+        return math.inf
+    return float(t[bad[-1] + 1] - t_end)
+
+
+def _row_metrics(trace, window, limits=None):
     m = tracking_metrics(trace, window)
     mask = (trace['t'] >= m['window'][0] - 1e-9) & (trace['t'] <= m['window'][1] + 1e-9)
     ev = (trace['v_c'] - trace['v'])[mask]
     ew = (trace['w_c'] - trace['w'])[mask]
-    return {'rms': m['rms_position'], 'max': m['max_position'], 'iae': m['iae_position'],
-            'energy_v': m['energy_v'], 'energy_w': m['energy_w'],
+    e_odom = np.hypot(trace['x_odom'] - trace['x_ref'], trace['y_odom'] - trace['y_ref'])[mask]
+    drift = np.hypot(trace['x_odom'] - trace['x'], trace['y_odom'] - trace['y'])[mask]
+    t = trace['t'][mask]
+    lim = limits if limits is not None else KobukiLimits.unlimited()
+    within = all(lim.within(v, w) for v, w in zip(trace['v_cmd'], trace['w_cmd']))
+    sup = trace.meta.get('supervisor') or {}
+    return {'rms': float(np.sqrt(np.mean(e_odom ** 2))), 'max': float(np.max(e_odom)),
+            'rms_true': m['rms_position'], 'max_true': m['max_position'],
+            'rms_drift': float(np.sqrt(np.mean(drift ** 2))), 'max_drift': float(np.max(drift)),
+            'iae': m['iae_position'], 'energy_v': m['energy_v'], 'energy_w': m['energy_w'],
+            'tv_v': _tv(trace['v_cmd'][mask], t), 'tv_w': _tv(trace['w_cmd'][mask], t),
             'rms_heading': m['rms_heading'],
             'rms_velocity_error': [float(np.sqrt(np.mean(ev ** 2))),
                                    float(np.sqrt(np.mean(ew ** 2)))],
             'saturated_fraction': m['saturated_fraction'],
             'final_theta_hat': m['final_theta_hat'],
-            'finite': bool(np.all(np.isfinite(trace.data[:, :17])))}
+            'fallbacks': sup.get('n_fallbacks'),
+            'finite': bool(np.all(np.isfinite(trace.data[:, :17]))), 'within_limits': within}
 
 
-def run_tracking(scenarios=None, controllers=None, seed=0, log=None):
+def _plants_of(name):
+    """The plants a scenario is compared on: the wheel plant and, where it applies, theta."""
+    sc = get_scenario(name)
+    if sc.plant == 'theta':
+        return ('theta',)
+    return ('wheels',) if sc.events else ('wheels', 'theta')
+
+
+def run_tracking(scenarios=None, controllers=None, seed=0, log=None, plants=None):
     """
-    Run the tracking comparison.
+    Run the tracking comparison on the wheel plant and the theta plant side by side.
 
     Parameters
     ----------
@@ -216,48 +298,97 @@ def run_tracking(scenarios=None, controllers=None, seed=0, log=None):
         Seed of the base's noise.
     log : callable, optional
         Progress messages.
+    plants : sequence of str, optional
+        Restrict to these plants (default: the wheel plant and, for the scenarios without
+        wheel-only events, the theta plant).
 
     Returns
     -------
     list of dict
-        One row per scenario: ``scenario``, ``window``, ``floor`` and ``controllers`` (per key
-        ``rms``, ``max`` [m], ``iae`` [m s], ``energy_v`` [m^2/s], ``energy_w`` [rad^2/s],
-        ``ratio_floor`` (None when the floor is below 1 um), ...) and the wall time.
+        One row per scenario and plant: ``scenario``, ``plant``, ``window``, ``floor`` and
+        ``controllers`` (per key ``rms`` and ``max`` of the odometry-tracking error, ``rms_true``,
+        ``max_true`` of the true pose, ``rms_drift``, ``max_drift`` of the odometry against the
+        true pose [m], ``tv_v``, ``tv_w`` (command total variation per second), ``iae``,
+        energies, ``ratio_floor``, ``recovery`` (fault scenarios) ...) and the wall time.
 
     """
     rows = []
     for name in scenarios or tracking_scenarios():
         sc = get_scenario(name)
-        t0 = time.perf_counter()
-        floor = _row_metrics(simulate_controller(sc, 'floor', seed), sc.window)
-        row = {'scenario': name, 'window': list(sc.window), 'floor': floor, 'controllers': {}}
-        for ctl in controllers or CONTROLLERS:
-            m = _row_metrics(simulate_controller(sc, ctl, seed), sc.window)
-            m['ratio_floor'] = m['rms'] / floor['rms'] if floor['rms'] > _ZERO else None
-            row['controllers'][ctl] = m
-        ctl = row['controllers']
-        if name.startswith('kobuki-') and 'martins' in ctl and 'mrac' in ctl \
-                and ctl['martins']['rms'] < ctl['mrac']['rms']:
-            # why the baseline wins: the same law without the u_c' feedforward (ablation)
-            tr = simulate(sc, SimConfig(controller='martins', seed=seed,
-                                        martins_gains=MartinsGains(feedforward=False)))
-            row['diagnostics'] = {'martins_no_feedforward_rms':
-                                  tracking_metrics(tr, sc.window)['rms_position']}
-        row['wall_time'] = time.perf_counter() - t0
-        rows.append(row)
-        if log:
-            log(f'tracking {name}: ' + ', '.join(
-                f'{k} {v["rms"] * 1e3:.3f} mm' for k, v in row['controllers'].items())
-                + f', floor {floor["rms"] * 1e3:.3f} mm')
+        floor = None
+        for plant in _plants_of(name):
+            if plants is not None and plant not in plants:
+                continue
+            t0 = time.perf_counter()
+            if floor is None:
+                floor = _row_metrics(simulate_controller(sc, 'floor', seed), sc.window)
+            row = {'scenario': name, 'plant': plant, 'window': list(sc.window),
+                   'floor': floor, 'controllers': {}}
+            for ctl in controllers or CONTROLLERS:
+                tr = simulate_controller(sc, ctl, seed, plant=plant)
+                m = _row_metrics(tr, sc.window, sc.limits)
+                m['ratio_floor'] = m['rms'] / floor['rms_true'] \
+                    if floor['rms_true'] > _ZERO else None
+                if sc.fault is not None:
+                    m['recovery'] = recovery_time(tr, sc.fault[1])
+                row['controllers'][ctl] = m
+            row['wall_time'] = time.perf_counter() - t0
+            rows.append(row)
+            if log:
+                log(f'tracking {name} ({plant}): ' + ', '.join(
+                    f'{k} {v["rms"] * 1e3:.2f} mm' for k, v in row['controllers'].items()))
     return rows
 
 
-# ------------------------------------------------------------------ 2. Monte-Carlo
+# ------------------------------------------------------------------ 2. robustness family
+
+
+def run_robustness(seed=0, log=None, duration=None):
+    """
+    Run the MRAC and the kinematic-only loop over :func:`robustness_family`.
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the sensing noise.
+    log : callable, optional
+        Progress messages.
+    duration : float, optional
+        Override of the scenario duration [s] (tests).
+
+    Returns
+    -------
+    list of dict
+        Per member: ``member``, ``kinematic`` and ``mrac`` row metrics (odometry RMS, command
+        variation, ...), ``tv_ratio`` (v, w: MRAC over kinematic), ``ok`` (no chatter: both
+        ratios <= :data:`TV_RATIO_MAX`, and RMS <= kinematic).
+
+    """
+    out = []
+    for label, sc in robustness_family():
+        window = sc.window if duration is None else (min(sc.window[0], duration / 3.0),
+                                                     duration)
+        kin = _row_metrics(simulate_controller(sc, 'kinematic', seed, duration), window,
+                           sc.limits)
+        ours = _row_metrics(simulate_controller(sc, 'mrac', seed, duration), window, sc.limits)
+        ratio = (ours['tv_v'] / max(kin['tv_v'], 1e-9), ours['tv_w'] / max(kin['tv_w'], 1e-9))
+        ok = ours['rms'] <= kin['rms'] and max(ratio) <= TV_RATIO_MAX and ours['finite'] \
+            and ours['within_limits']
+        out.append({'member': label, 'kinematic': kin, 'mrac': ours, 'tv_ratio': list(ratio),
+                    'ok': bool(ok)})
+        if log:
+            log(f'robustness {label}: MRAC {ours["rms"] * 1e3:.2f} mm vs kinematic '
+                f'{kin["rms"] * 1e3:.2f} mm, command variation {ratio[0]:.2f} x / '
+                f'{ratio[1]:.2f} x, fallbacks {ours["fallbacks"]}')
+    return out
+
+
+# ------------------------------------------------------------------ 3. Monte-Carlo
 
 
 def draw_montecarlo(runs, seed=0):
     """
-    Draw the plants and initial estimates of the Monte-Carlo.
+    Draw the plants and initial estimates of the theta-plant Monte-Carlo.
 
     Parameters
     ----------
@@ -290,26 +421,53 @@ def draw_montecarlo(runs, seed=0):
     return out
 
 
+def draw_montecarlo_physical(runs, seed=0):
+    """
+    Draw the wheel plants of the physical Monte-Carlo (:func:`draw_physical`).
+
+    Parameters
+    ----------
+    runs : int
+        Number of draws.
+    seed : int
+        Seed of ``numpy.random.default_rng``.
+
+    Returns
+    -------
+    list of dict
+        What was drawn, per run (the scenario is rebuilt from it by the same seed stream).
+
+    """
+    rng = np.random.default_rng(seed)
+    return [draw_physical(rng)[1] for _ in range(int(runs))]
+
+
 def _mc_one(job):
-    """Run one Monte-Carlo case: ``(controller, theta_true, theta0, duration)`` -> RMS [m]."""
-    controller, true, est, duration = job
-    sc = dataclasses.replace(get_scenario(MC_SCENARIO), theta_true=Theta.from_array(true),
-                             theta0=Theta.from_array(est))
+    """Run one Monte-Carlo case -> (odometry RMS [m] or inf, error text or None)."""
+    controller, kind, draw, seed, duration = job
+    if kind == 'theta':
+        true, est = draw
+        sc = dataclasses.replace(get_scenario(MC_SCENARIO), theta_true=Theta.from_array(true),
+                                 theta0=Theta.from_array(est), plant='theta')
+    else:
+        rng = np.random.default_rng(seed)
+        for _ in range(draw):
+            draw_physical(rng)
+        sc = draw_physical(rng)[0]
     try:
         tr = simulate_controller(sc, controller, duration=duration)
-        window = (min(sc.window[0], tr['t'][-1]), min(sc.window[1], tr['t'][-1]))
-        rms = tracking_metrics(tr, window)['rms_position']
-        if not np.all(np.isfinite(tr.data[:, :17])):
-            rms = math.inf
+        window = (min(sc.window[0], tr['t'][-1] / 3.0), min(sc.window[1], tr['t'][-1]))
+        m = _row_metrics(tr, window, sc.limits)
+        rms = m['rms'] if (m['finite'] and m['within_limits']) else math.inf
     except (ArithmeticError, ValueError) as exc:  # a plant that blew up (math domain, ...)
         return math.inf, f'{type(exc).__name__}: {exc}'
     return (float(rms) if math.isfinite(rms) else math.inf), None
 
 
 def run_montecarlo(runs=100, seed=0, workers=None, controllers=MC_CONTROLLERS, duration=None,
-                   log=None):
+                   log=None, kind='wheels'):
     """
-    Run the Monte-Carlo robustness study on ``kobuki-eight``.
+    Run a Monte-Carlo robustness study on ``kobuki-eight``.
 
     Parameters
     ----------
@@ -326,16 +484,26 @@ def run_montecarlo(runs=100, seed=0, workers=None, controllers=MC_CONTROLLERS, d
         Override of the scenario duration [s] (tests).
     log : callable, optional
         Progress messages.
+    kind : str
+        ``wheels``: random physical wheel plants (:func:`draw_montecarlo_physical`);
+        ``theta``: random theta plants and estimates (:func:`draw_montecarlo`).
 
     Returns
     -------
     dict
-        ``runs``, ``seed``, ``draws``, and per controller ``rms`` (list [m], inf for a
-        failure), ``failures``, ``errors`` and the median, p90 and maximum of the finite RMS.
+        ``runs``, ``seed``, ``kind``, ``draws``, ``wall_time``, and per controller ``rms``
+        (odometry RMS, list [m], inf for a failure), ``failures`` (non-finite, out of the
+        limits, an error, or RMS > :data:`MC_FAIL_RMS`), ``errors`` and the median, p90 and
+        maximum of the finite RMS.
 
     """
-    draws = draw_montecarlo(runs, seed)
-    jobs = [(c, t, e, duration) for c in controllers for t, e in draws]
+    if kind == 'theta':
+        draws = draw_montecarlo(runs, seed)
+        items = draws
+    else:
+        draws = draw_montecarlo_physical(runs, seed)
+        items = list(range(len(draws)))
+    jobs = [(c, kind, d, seed, duration) for c in controllers for d in items]
     if workers is None:
         workers = min(2, os.cpu_count() or 1)
     t0 = time.perf_counter()
@@ -346,11 +514,13 @@ def run_montecarlo(runs=100, seed=0, workers=None, controllers=MC_CONTROLLERS, d
     else:
         res = [_mc_one(j) for j in jobs]
     wall = time.perf_counter() - t0
-    out = {'scenario': MC_SCENARIO, 'runs': int(runs), 'seed': int(seed),
+    out = {'scenario': MC_SCENARIO, 'kind': kind, 'runs': int(runs), 'seed': int(seed),
            'workers': int(workers), 'wall_time': wall, 'fail_rms': MC_FAIL_RMS,
-           'draws': [{'theta_true': t, 'theta0': e} for t, e in draws], 'controllers': {}}
+           'draws': ([{'theta_true': t, 'theta0': e} for t, e in draws] if kind == 'theta'
+                     else draws), 'controllers': {}}
+    n = len(items)
     for i, c in enumerate(controllers):
-        part = res[i * len(draws):(i + 1) * len(draws)]
+        part = res[i * n:(i + 1) * n]
         rms = [r for r, _ in part]
         fin = np.array([r for r in rms if math.isfinite(r)])
         fails = [j for j, r in enumerate(rms) if not math.isfinite(r) or r > MC_FAIL_RMS]
@@ -361,9 +531,158 @@ def run_montecarlo(runs=100, seed=0, workers=None, controllers=MC_CONTROLLERS, d
             'p90': float(np.percentile(fin, 90)) if fin.size else None,
             'max': float(np.max(fin)) if fin.size else None}
         if log:
-            s = out['controllers'][c]
-            log(f'monte-carlo {c}: {len(fails)} failures of {runs}, median '
-                f'{_mm(s["median"])} mm, max {_mm(s["max"])} mm')
+            st = out['controllers'][c]
+            log(f'monte-carlo ({kind}) {c}: {len(fails)} failures of {runs}, median '
+                f'{_mm(st["median"])} mm, max {_mm(st["max"])} mm')
+    return out
+
+
+# ------------------------------------------------------------------ identification
+
+
+def free_run_r2(theta, delay_steps, od, uv, uw, dt):
+    """
+    Free-run R^2 of a theta model driven by recorded commands (no measurement fed back).
+
+    The model is the exact zero-order-hold discretisation of the theta velocity dynamics
+    (:func:`kobuki_mrac.core.rls.theta_to_arx`, the couplings held over each period) with the
+    input delay; it starts from the first measured velocities.
+
+    Parameters
+    ----------
+    theta : Theta
+        The model.
+    delay_steps : int
+        Input delay [periods].
+    od : numpy.ndarray
+        Measured ``x, y, yaw, v, w`` per sample (n, 5).
+    uv, uw : numpy.ndarray
+        Commands sent at each sample.
+    dt : float
+        Period [s].
+
+    Returns
+    -------
+    tuple of float
+        R^2 of ``v`` and of ``w``.
+
+    """
+    (av, bv, gv), (aw, bw, gw) = theta_to_arx(theta, dt)
+    n = len(uv)
+    v, w = np.empty(n), np.empty(n)
+    v[0], w[0] = od[0, 3], od[0, 4]
+    d = int(delay_steps)
+    for k in range(n - 1):
+        j = k - d
+        u1, u2 = (uv[j], uw[j]) if j >= 0 else (0.0, 0.0)
+        v[k + 1] = av * v[k] + bv * u1 + gv * w[k] * w[k]
+        w[k + 1] = aw * w[k] + bw * u2 - gw * v[k] * w[k]
+    out = []
+    for y, yh in ((od[:, 3], v), (od[:, 4], w)):
+        sst = float(np.sum((y - np.mean(y)) ** 2))
+        out.append(1.0 - float(np.sum((y - yh) ** 2)) / sst if sst > 0 else math.nan)
+    return tuple(out)
+
+
+def _identify_bag(path):
+    """The bag tools' identification of a bag (one place to call it from)."""
+    from kobuki_mrac.bag import read_series
+    from kobuki_mrac.bag.tune import identify
+    ident = identify(read_series(path), delay='auto')
+    return ident.theta, ident.delay_steps, {
+        ch: {'one_step': ident.channels[ch]['one_step'],
+             'free_run': ident.channels[ch]['free_run']} for ch in ('v', 'w')}
+
+
+def identification_configs():
+    """
+    Return the wheel plants the identification section runs on.
+
+    Returns
+    -------
+    list of tuple
+        ``(label, WheelPlant)``: hard floor and carpet, without and with 5 kg.
+
+    """
+    out = []
+    for flr in ('hard', 'carpet'):
+        for load in (0.0, 5.0):
+            label = f'{flr}, {load:g} kg'
+            out.append((label, WheelPlant(floor=wheel_floor(flr),
+                                          payload=Payload(load, 0.05 if load else 0.0))))
+    return out
+
+
+def run_identification(duration=120.0, seed=1, log=None, configs=None):
+    """
+    Identify theta from a bag of the wheel plant; judge it on an independent run.
+
+    For each configuration: an open-loop excitation (:func:`excite_open_loop`, every sensing
+    effect on) is recorded as a rosbag2 bag with the bag writer, identified with the bag tools
+    (``kobuki_mrac tune``'s :func:`identify`, delay searched), and the identified model is run
+    free on a second, independent excitation (another seed, another noise): its free-run R^2
+    there is the figure of merit (there is no true theta to compare with).
+
+    Parameters
+    ----------
+    duration : float
+        Length of each run [s].
+    seed : int
+        Seed of the identification run (the held-out run uses ``seed + 1000``).
+    log : callable, optional
+        Progress messages.
+    configs : list, optional
+        ``(label, WheelPlant)`` pairs (default :func:`identification_configs`).
+
+    Returns
+    -------
+    list of dict
+        ``config``, ``theta``, ``delay_steps``, ``fit`` (one-step and free-run R^2 on the
+        identification bag, per channel), ``held_out_r2`` (v, w).
+
+    """
+    import tempfile
+
+    from kobuki_mrac.bag.writer import write_series_bag
+    dt = 0.02
+    t = np.arange(int(round(duration / dt))) * dt
+    out = []
+    for label, plant in configs or identification_configs():
+        with tempfile.TemporaryDirectory(prefix='kobuki_mrac_ident.') as tmp:
+            base = WheelBase(plant, seed=seed)
+            od, uv, uw = excite_open_loop(None, t, seed, base=base)
+            bag = write_series_bag(os.path.join(tmp, 'run'), t, *od.T, uv, uw)
+            theta, delay, fit = _identify_bag(bag)
+        base = WheelBase(plant, seed=seed + 1000)
+        od2, uv2, uw2 = excite_open_loop(None, t, seed + 1000, base=base)
+        r2 = free_run_r2(theta, delay, od2, uv2, uw2, dt)
+        out.append({'config': label, 'theta': [float(x) for x in theta.as_array()],
+                    'delay_steps': int(delay), 'fit': fit, 'held_out_r2': list(r2)})
+        if log:
+            log(f'identification {label}: theta {np.round(theta.as_array(), 4).tolist()}, '
+                f'delay {delay}, held-out free-run R^2 v {r2[0]:.3f}, w {r2[1]:.3f}')
+    return out
+
+
+def step_responses():
+    """
+    Step responses of the wheel plant (true velocities, no sensing effects).
+
+    Returns
+    -------
+    list of dict
+        Per configuration (:func:`identification_configs`) and channel (a 0.3 m/s and a
+        1.5 rad/s step): ``config``, ``channel``, ``t``, ``y`` (normalised), ``t63``,
+        ``overshoot``.
+
+    """
+    out = []
+    for label, plant in identification_configs():
+        for ch, v, w in (('v', 0.3, 0.0), ('w', 0.0, 1.5)):
+            r = wheel_step_response(plant, v, w, duration=3.0)
+            out.append({'config': label, 'channel': ch, 't': r['t'].tolist(),
+                        'y': (r[ch] / (v or w)).tolist(), 't63': r[f't63_{ch}'],
+                        'overshoot': r[f'overshoot_{ch}']})
     return out
 
 
@@ -375,7 +694,7 @@ def _step_loop(steps, comp_factory):
     dt = sc.dt
     traj = sc.trajectory()
     s0 = sc.start_state()
-    base = KobukiBase(sc.theta_true, sc.limits, sc.effects, sc.schedule, sc.disturbances)
+    base = make_base(sc)
     base.reset(s0)
     kin = make_kinematic('tangent', sc.limits, dt)
     comp = comp_factory(sc)
@@ -759,7 +1078,7 @@ def run_latency(seconds=30.0, domain_id=None, rate=50.0, warmup=1.0, timeout=0.5
         dt = 1.0 / rate
         traj = sc.trajectory()
         s0 = sc.start_state()
-        base = KobukiBase(sc.theta_true, sc.limits, sc.effects)
+        base = make_base(sc)
         base.reset(s0)
         preview = max(1, int(round(0.2 / dt)))
         t0_ns = node.get_clock().now().nanoseconds
@@ -1025,18 +1344,19 @@ def run_speed(lockstep_duration=60.0, offline_repeats=3, domain_id=None, lockste
         ``offline``: ``real_time_factor`` (median), ``wall_times``, ``duration``.
 
     """
-    out = {}
+    out = {'offline': {}}
     sc = get_scenario('kobuki-eight')
-    walls = []
-    for _ in range(max(1, int(offline_repeats))):
-        t0 = time.perf_counter()
-        simulate(sc, SimConfig(controller='mrac'))
-        walls.append(time.perf_counter() - t0)
-    wall = float(np.median(walls))
-    out['offline'] = {'duration': sc.duration, 'wall_times': walls, 'wall_time': wall,
-                      'real_time_factor': sc.duration / wall}
-    if log:
-        log(f'offline simulator: {sc.duration / wall:.0f} x real time')
+    for plant in ('wheels', 'theta'):
+        walls = []
+        for _ in range(max(1, int(offline_repeats))):
+            t0 = time.perf_counter()
+            simulate_supervised(sc, SimConfig(controller='mrac', plant=plant))
+            walls.append(time.perf_counter() - t0)
+        wall = float(np.median(walls))
+        out['offline'][plant] = {'duration': sc.duration, 'wall_times': walls,
+                                 'wall_time': wall, 'real_time_factor': sc.duration / wall}
+        if log:
+            log(f'offline simulator ({plant} plant): {sc.duration / wall:.0f} x real time')
     if not lockstep:
         out['lockstep'] = {'available': False, 'reason': 'not requested'}
         return out
@@ -1116,43 +1436,80 @@ def evaluate_targets(results):
     rows = results.get('tracking')
     if rows:
         for row in rows:
-            if not row['scenario'].startswith('kobuki-'):
-                continue
             ctl = row['controllers']
-            if 'mrac' not in ctl:
+            name, plant = row['scenario'], row['plant']
+            if not name.startswith(('kobuki-', 'fault-')) or 'mrac' not in ctl:
                 continue
             ours = ctl['mrac']['rms']
+            tag = f'{name} ({plant} plant)'
             beaten = [(b, ctl[b]['rms']) for b in BASELINES if b in ctl
                       and ours > ctl[b]['rms'] * (1.0 + 1e-9) + _ZERO]
-            note = ''
-            if beaten:
-                note = '; '.join(f'{b} is lower ({_mm(r)} mm vs {_mm(ours)} mm)'
-                                 for b, r in beaten)
-                if any(b == 'martins' for b, _ in beaten):
-                    note += '. ' + _martins_note(row)
-            out.append(_target(f'MRAC RMS [mm] <= every baseline on {row["scenario"]}',
+            note = '; '.join(f'{b} is lower ({_mm(r)} mm vs {_mm(ours)} mm)' for b, r in beaten)
+            out.append(_target(f'MRAC odometry RMS [mm] <= every baseline on {tag}',
                                ours * 1e3, 'min(' + ', '.join(BASELINES) + ')', not beaten,
                                note))
-        eight = next((r for r in rows if r['scenario'] == 'kobuki-eight'), None)
+            if plant != 'wheels':
+                continue
+            if 'kinematic' in ctl:
+                kin = ctl['kinematic']
+                ratio = max(ctl['mrac']['tv_v'] / max(kin['tv_v'], 1e-9),
+                            ctl['mrac']['tv_w'] / max(kin['tv_w'], 1e-9))
+                out.append(_target(f'MRAC command variation / kinematic-only on {tag}', ratio,
+                                   f'<= {TV_RATIO_MAX:g} (v and w)', ratio <= TV_RATIO_MAX))
+            if name == 'kobuki-payload':
+                for b, goal in (('fixed', PAYLOAD_VS_FIXED), ('kinematic', PAYLOAD_VS_KINEMATIC)):
+                    if b in ctl:
+                        r = ours / ctl[b]['rms']
+                        out.append(_target(f'MRAC / {b} with a 5 kg payload ({plant} plant)', r,
+                                           f'<= {goal:g}', r <= goal))
+            rec = ctl['mrac'].get('recovery')
+            if rec is not None:
+                out.append(_target(f'MRAC back within {RECOVERY_ERROR * 100:g} cm after the '
+                                   f'fault of {name} [s]', rec, f'<= {RECOVERY_MAX:g}',
+                                   rec <= RECOVERY_MAX))
+            ok = ctl['mrac']['finite'] and ctl['mrac']['within_limits']
+            if not ok:
+                out.append(_target(f'MRAC commands finite and within the limits on {tag}',
+                                   False, 'True', False))
+        eight = next((r for r in rows if r['scenario'] == 'kobuki-eight'
+                      and r['plant'] == 'theta'), None)
         if eight is not None and 'mrac' in eight['controllers']:
             ratio = eight['controllers']['mrac']['ratio_floor']
             goal = TARGETS['floor_ratio_eight']
-            out.append(_target('MRAC RMS / floor on kobuki-eight', ratio, f'<= {goal}',
-                               None if ratio is None else ratio <= goal))
-    mc = results.get('montecarlo')
-    if mc:
+            out.append(_target('MRAC RMS / floor on kobuki-eight (theta plant)', ratio,
+                               f'<= {goal}', None if ratio is None else ratio <= goal))
+    rob = results.get('robustness')
+    if rob:
+        bad = [r['member'] for r in rob if not r['ok']]
+        out.append(_target(f'robustness family ({len(rob)} wheel plants): no chatter, never '
+                           'worse than kinematic only', len(bad), '0 members failing',
+                           not bad, ('failing: ' + ', '.join(bad)) if bad else ''))
+    ident = results.get('identification')
+    if ident:
+        low = min(min(r['held_out_r2']) for r in ident)
+        out.append(_target('identification from a wheel-plant bag: held-out free-run R^2 '
+                           '(worst of v, w, every configuration)', low,
+                           f'>= {HELD_OUT_R2_MIN}', low >= HELD_OUT_R2_MIN))
+    for mc in (results.get('montecarlo_wheels'), results.get('montecarlo')):
+        if not mc:
+            continue
         s = mc['controllers'].get('mrac')
         if s is not None:
             note = ''
             if s['failures']:
                 note = (f'failed runs {s["failed_runs"][:10]}'
                         + (f', errors {s["errors"][:3]}' if s['errors'] else ''))
-            out.append(_target(f'Monte-Carlo failures of MRAC ({mc["runs"]} runs)',
-                               s['failures'], '0', s['failures'] == 0, note))
+            out.append(_target(f'Monte-Carlo failures of MRAC ({mc["runs"]} {mc["kind"]} '
+                               'plants)', s['failures'], '0', s['failures'] == 0, note))
+            if mc['kind'] == 'wheels':
+                out.append(_target(f'Monte-Carlo wall time ({mc["runs"]} runs x '
+                                   f'{len(mc["controllers"])} controllers, {mc["workers"]} '
+                                   'workers) [s]', mc['wall_time'], f'<= {MC_WALL_MAX:g}',
+                                   mc['wall_time'] <= MC_WALL_MAX))
         others = {c: v['failures'] for c, v in mc['controllers'].items() if c != 'mrac'}
         if others:
-            out.append(_target('Monte-Carlo failures of the baselines (for information)',
-                               others, 'reported', None))
+            out.append(_target(f'Monte-Carlo failures of the baselines ({mc["kind"]}, for '
+                               'information)', others, 'reported', None))
     comp = results.get('compute')
     if comp:
         med = comp['mrac']['median_us']
@@ -1182,7 +1539,7 @@ def evaluate_targets(results):
     speed = results.get('speed')
     if speed:
         ls = speed.get('lockstep', {})
-        goal = TARGETS['lockstep_rtf']
+        goal = LOCKSTEP_RTF_WHEELS
         if ls.get('available'):
             rtf = ls['real_time_factor']
             note = '' if rtf >= goal else 'see where_the_time_goes.lockstep'
@@ -1191,10 +1548,11 @@ def evaluate_targets(results):
         else:
             out.append(_target('lockstep chain real-time factor', None, f'>= {goal:g}', None,
                                ls.get('reason', 'not available')))
-        off = speed['offline']['real_time_factor']
-        goal = TARGETS['offline_rtf']
-        out.append(_target('offline simulator real-time factor', off, f'>= {goal:g}',
-                           off >= goal, '' if off >= goal else 'see where_the_time_goes.offline'))
+        for plant, goal in (('wheels', WHEELS_OFFLINE_RTF), ('theta', TARGETS['offline_rtf'])):
+            off = speed['offline'][plant]['real_time_factor']
+            out.append(_target(f'offline simulator real-time factor ({plant} plant)', off,
+                               f'>= {goal:g}', off >= goal,
+                               '' if off >= goal else 'see where_the_time_goes.offline'))
     return out
 
 
@@ -1262,10 +1620,10 @@ def where_the_time_goes(results, targets, quick=False):
     if any(t.startswith('core step') for t in missed):
         out['compute'] = _profile_top(lambda: _step_loop(1000 if quick else 3000,
                                                          _mrac_factory))
-    if 'offline simulator real-time factor' in missed:
+    if any(t.startswith('offline simulator real-time factor') for t in missed):
         sc = get_scenario('kobuki-eight')
-        out['offline'] = _profile_top(lambda: simulate(sc, SimConfig(controller='mrac',
-                                                                     duration=20.0)))
+        out['offline'] = _profile_top(lambda: simulate_supervised(
+            sc, SimConfig(controller='mrac', duration=20.0)))
     if 'lockstep chain real-time factor' in missed:
         domain = _default_domain_id()
         out['lockstep'] = _profile_top(lambda: _lockstep(3.0 if quick else 10.0, domain))
@@ -1325,37 +1683,91 @@ def markdown_report(results):
     rows = results.get('tracking')
     if rows:
         parts.append('## Tracking\n')
-        parts.append("Position error over each scenario's window (true pose); energy is the "
-                     'integral of v_cmd^2 [m^2/s] and w_cmd^2 [rad^2/s] over the window; the '
-                     'floor is the tangent law on a base that follows its command at once.\n')
+        parts.append("Over each scenario's window, every Kobuki sensing effect on. **odom**: the "
+                     'position error the controller can act on (odometry pose against the '
+                     'reference); **true**: true pose against the reference; **drift**: '
+                     'odometry pose against the true pose (encoder and gyro drift: no '
+                     'controller can act on it); TV: total variation per second of the '
+                     'commands (v [m/s^2], w [rad/s^2]); recovery: time after a fault until the '
+                     f'odometry error stays below {RECOVERY_ERROR * 100:g} cm. The MRAC runs '
+                     'with the adaptation supervisor (fallbacks counted).\n')
         body = []
         for r in rows:
             win = f'{r["window"][0]:g}-{r["window"][1]:g}'
-            f = r['floor']
-            body.append((f'`{r["scenario"]}`', win, 'floor', _mm(f['rms']), _mm(f['max']),
-                         _mm(f['iae']), _fmt(f['energy_v']), _fmt(f['energy_w']), '1'))
+            first = True
             for k, m in r['controllers'].items():
-                rms = _mm(m['rms'])
+                rms = _mm(m['rms'], 2)
                 if k == 'mrac':
                     rms = f'**{rms}**'
-                body.append(('', '', CONTROLLERS.get(k, k), rms, _mm(m['max']), _mm(m['iae']),
-                             _fmt(m['energy_v']), _fmt(m['energy_w']),
-                             _fmt(m['ratio_floor'], 2)))
-        parts.append(_md_table(['scenario', 'window [s]', 'controller', 'RMS [mm]', 'max [mm]',
-                                'IAE [mm s]', 'energy v', 'energy w', 'RMS / floor'], body))
-    mc = results.get('montecarlo')
-    if mc:
-        parts.append('## Monte-Carlo\n')
+                rec = m.get('recovery')
+                body.append((f'`{r["scenario"]}`' if first else '',
+                             r['plant'] if first else '', win if first else '',
+                             CONTROLLERS.get(k, k), rms, _mm(m['max'], 1),
+                             _mm(m['rms_true'], 2), _mm(m['rms_drift'], 2),
+                             _fmt(m['tv_v'], 2), _fmt(m['tv_w'], 2),
+                             '' if rec is None else _fmt(rec, 2),
+                             '' if m.get('fallbacks') is None else m['fallbacks']))
+                first = False
+        parts.append(_md_table(['scenario', 'plant', 'window [s]', 'controller',
+                                'odom RMS [mm]', 'odom max [mm]', 'true RMS [mm]',
+                                'drift RMS [mm]', 'TV v', 'TV w', 'recovery [s]',
+                                'fallbacks'], body))
+    rob = results.get('robustness')
+    if rob:
+        parts.append('## Robustness family (wheel plant, kobuki-eight)\n')
+        parts.append('One property at a time around the default TurtleBot2, and the corner with '
+                     'all of them at once; the controller is the same default everywhere. A '
+                     f'member passes when the MRAC is not worse than kinematic only and its '
+                     f'command variation is <= {TV_RATIO_MAX:g} x the kinematic-only '
+                     "command's.\n")
+        parts.append(_md_table(['member', 'kinematic [mm]', 'MRAC [mm]', 'MRAC / kinematic',
+                                'TV ratio v', 'TV ratio w', 'fallbacks', 'status'], [
+            (r['member'], _mm(r['kinematic']['rms'], 2), _mm(r['mrac']['rms'], 2),
+             _fmt(r['mrac']['rms'] / r['kinematic']['rms'], 3), _fmt(r['tv_ratio'][0], 2),
+             _fmt(r['tv_ratio'][1], 2), r['mrac']['fallbacks'],
+             'PASS' if r['ok'] else 'MISS') for r in rob]))
+    for mc in (results.get('montecarlo_wheels'), results.get('montecarlo')):
+        if not mc:
+            continue
+        parts.append(f'## Monte-Carlo ({mc["kind"]} plant)\n')
+        if mc['kind'] == 'wheels':
+            what = ('random physical wheel plants: total mass 2.5-10 kg, payload position '
+                    'within 8 cm, hard floor or carpet, friction x0.5-x2, battery 13-16.8 V, '
+                    'factory or integral-dominant PID with gains x0.5-x1.5, speed filter 0-30 '
+                    'ms, encoder speed noise 0-5 mm/s, gyro noise 0-0.005 rad/s and bias '
+                    '+-0.003 rad/s')
+        else:
+            what = ('random theta plants: theta1, theta2, theta4, theta6 x U(0.5, 1.5), theta3, '
+                    'theta5 in U(-0.02, 0.02); initial estimate: each positive parameter of the '
+                    'plant x U(0.5, 1.5)')
         parts.append(f'`{mc["scenario"]}`, {mc["runs"]} runs per controller (seed '
-                     f'{mc["seed"]}): plant theta1, theta2, theta4, theta6 x U(0.5, 1.5), '
-                     f'theta3, theta5 in U(-0.02, 0.02); initial estimate: each positive '
-                     f'parameter of the plant x U(0.5, 1.5). Failure: non-finite, a simulation '
-                     f'error, or RMS > {mc["fail_rms"] * 100:g} cm. {mc["workers"]} worker(s), '
-                     f'{mc["wall_time"]:.1f} s.\n')
+                     f'{mc["seed"]}), {what}. Failure: non-finite, out of the limits, an error, '
+                     f'or odometry RMS > {mc["fail_rms"] * 100:g} cm. {mc["workers"]} '
+                     f'worker(s), {mc["wall_time"]:.1f} s.\n')
         parts.append(_md_table(['controller', 'failures', 'median RMS [mm]', 'p90 [mm]',
                                 'max [mm]'], [
-            (CONTROLLERS.get(c, c), f'{s["failures"]} / {mc["runs"]}', _mm(s['median']),
-             _mm(s['p90']), _mm(s['max'])) for c, s in mc['controllers'].items()]))
+            (CONTROLLERS.get(c, c), f'{st["failures"]} / {mc["runs"]}', _mm(st['median']),
+             _mm(st['p90']), _mm(st['max'])) for c, st in mc['controllers'].items()]))
+    ident = results.get('identification')
+    if ident:
+        parts.append('## Identification of the wheel plant\n')
+        parts.append('An open-loop excitation recorded as a rosbag2 bag, identified with the '
+                     "bag tools (`kobuki_mrac tune`'s identification, delay searched), then the "
+                     'identified theta run free on a second, independent run: its free-run R^2 '
+                     'there.\n')
+        parts.append(_md_table(['plant', 'theta1', 'theta2', 'theta3', 'theta4', 'theta5',
+                                'theta6', 'delay', 'free-run R^2 v (same bag)',
+                                'held-out R^2 v', 'held-out R^2 w'], [
+            (r['config'],) + tuple(f'{x:.4g}' for x in r['theta'])
+            + (r['delay_steps'], _fmt(r['fit']['v']['free_run']['r2']),
+               _fmt(r['held_out_r2'][0]), _fmt(r['held_out_r2'][1])) for r in ident]))
+    steps = results.get('step_responses')
+    if steps:
+        parts.append('Step responses of the wheel plant (0.3 m/s, 1.5 rad/s, true velocities):'
+                     '\n')
+        parts.append(_md_table(['plant', 'channel', 't63 [s]', 'overshoot'], [
+            (r['config'], r['channel'], _fmt(r['t63'], 2), f'{r["overshoot"] * 100:.1f} %')
+            for r in steps]))
     comp = results.get('compute')
     if comp:
         parts.append('## Compute\n')
@@ -1386,9 +1798,9 @@ def markdown_report(results):
     if speed:
         parts.append('## Speed\n')
         ls = speed['lockstep']
-        off = speed['offline']
-        body = [('offline simulator (kobuki-eight, mrac)', f'{off["duration"]:g}',
-                 _fmt(off['wall_time']), _fmt(off['real_time_factor'], 0))]
+        body = [(f'offline simulator (kobuki-eight, mrac, {plant} plant)', f'{o["duration"]:g}',
+                 _fmt(o['wall_time']), _fmt(o['real_time_factor'], 0))
+                for plant, o in speed['offline'].items()]
         if ls.get('available'):
             body.append(('lockstep node chain (kobuki-eight, mrac)', f'{ls["duration"]:g}',
                          _fmt(ls['wall_time']), _fmt(ls['real_time_factor'], 1)))
@@ -1442,28 +1854,45 @@ def _plots(results, folder):
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     written = []
-    rows = results.get('tracking')
+    rows = [r for r in results.get('tracking') or [] if r['plant'] == 'wheels']
     if rows:
-        fig, ax = plt.subplots(figsize=(10, 4.5))
-        keys = list(rows[0]['controllers']) + ['floor']
+        fig, ax = plt.subplots(figsize=(11, 4.5))
+        keys = list(rows[0]['controllers'])
         width = 0.8 / len(keys)
         for j, k in enumerate(keys):
-            vals = [max((r['floor'] if k == 'floor' else r['controllers'][k])['rms'] * 1e3,
-                        1e-4) for r in rows]
+            vals = [max(r['controllers'][k]['rms'] * 1e3, 1e-3) for r in rows]
             ax.bar(np.arange(len(rows)) + (j - (len(keys) - 1) / 2) * width, vals, width,
                    label=CONTROLLERS.get(k, k))
         ax.set_yscale('log')
         ax.set_xticks(np.arange(len(rows)))
-        ax.set_xticklabels([r['scenario'] for r in rows], rotation=15)
-        ax.set_ylabel('RMS position error [mm] (log; floored at 1e-4)')
-        ax.set_title('Tracking: RMS position error over the scenario window')
+        ax.set_xticklabels([r['scenario'] for r in rows], rotation=20, fontsize=8)
+        ax.set_ylabel('odometry RMS position error [mm] (log)')
+        ax.set_title('Tracking on the wheel plant, every sensing effect on')
         ax.legend(fontsize=8, ncol=3)
         ax.grid(True, axis='y', which='both', alpha=0.3)
         fig.tight_layout()
         written.append('tracking_rms.png')
         fig.savefig(os.path.join(folder, written[-1]), dpi=110)
         plt.close(fig)
-    mc = results.get('montecarlo')
+    steps = results.get('step_responses')
+    if steps:
+        fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+        for ax, ch, unit in ((axes[0], 'v', '0.3 m/s'), (axes[1], 'w', '1.5 rad/s')):
+            for r in steps:
+                if r['channel'] == ch:
+                    ax.plot(r['t'], r['y'], label=r['config'])
+            ax.axhline(1.0, color='k', lw=0.5)
+            ax.set_xlabel('t [s]')
+            ax.set_title(f'{ch} step of {unit} (normalised)')
+            ax.grid(True, alpha=0.3)
+        axes[0].set_ylabel('velocity / command')
+        axes[0].legend(fontsize=8)
+        fig.suptitle('Wheel plant: factory PID (proportional-dominant, 1 s integral time)')
+        fig.tight_layout()
+        written.append('plant_steps.png')
+        fig.savefig(os.path.join(folder, written[-1]), dpi=110)
+        plt.close(fig)
+    mc = results.get('montecarlo_wheels') or results.get('montecarlo')
     if mc:
         fig, ax = plt.subplots(figsize=(7, 4.5))
         labels, data = [], []
@@ -1477,8 +1906,8 @@ def _plots(results, folder):
         ax.axhline(mc['fail_rms'] * 1e3, color='r', ls='--', lw=1, label='failure threshold')
         ax.set_yscale('log')
         ax.set_ylabel('RMS position error [mm]')
-        ax.set_title(f'Monte-Carlo on {mc["scenario"]}: {mc["runs"]} random plants and '
-                     'estimates')
+        ax.set_title(f'Monte-Carlo on {mc["scenario"]}: {mc["runs"]} random {mc["kind"]} '
+                     'plants')
         ax.legend(fontsize=8)
         ax.grid(True, axis='y', which='both', alpha=0.3)
         fig.tight_layout()
@@ -1571,12 +2000,22 @@ def run_bench(a, log=print):
         for s in scen:
             get_scenario(s)  # a bad name is the user's mistake, before any work
         res['tracking'] = run_tracking(scen, seed=a.seed, log=log)
+    if 'robustness' in sections:
+        res['robustness'] = run_robustness(a.seed, log, duration=20.0 if q else None)
     if 'montecarlo' in sections:
         runs = a.mc_runs if a.mc_runs is not None else (10 if q else 100)
         if runs < 1:
             raise UserError('--mc-runs must be >= 1')
+        res['montecarlo_wheels'] = run_montecarlo(runs, a.seed, a.mc_workers,
+                                                  duration=a.mc_duration, log=log,
+                                                  kind='wheels')
         res['montecarlo'] = run_montecarlo(runs, a.seed, a.mc_workers, duration=a.mc_duration,
-                                           log=log)
+                                           log=log, kind='theta')
+    if 'identification' in sections:
+        res['identification'] = run_identification(40.0 if q else 120.0, a.seed + 1, log,
+                                                    identification_configs()[:1] if q
+                                                    else None)
+        res['step_responses'] = step_responses()
     if 'compute' in sections:
         steps = a.compute_steps if a.compute_steps is not None else (2000 if q else 20000)
         if steps < 1:

@@ -36,11 +36,15 @@ during its start), a saturated fraction of 0.54 and prediction errors of 0.087 m
 0.29 rad/s; the failing configurations (the paper's gains, a 4 s RLS memory, a wrong fixed
 delay) reached ratios of 63 to 318, saturation up to 1.0 and w errors of 0.40 to 0.91.
 
-On chatter, saturation or prediction error it falls back to the fixed compensator on the last good estimate (the newest
-estimate recorded at least one window before the evidence began, else the initial one) and
-keeps the estimator running; if the command still chatters in the fixed law for a window, it
-goes on to the pass-through (``u_ref = u_c``, the kinematic-only command; later fallbacks go straight there). It returns to the
-adaptive law, the estimator restarted from the last good estimate, when every piece of
+It starts in **warm-up**: the pass-through (``u_ref = u_c``) while the estimator learns from
+the data, until its prediction error has been clear for ``warmup`` seconds (a prior estimate
+far from the base, the nominal one on a stiff base for instance, would otherwise drive the
+certainty-equivalence law into seconds of chatter before the estimate converges). Then the
+adaptive law takes over. On chatter, saturation or prediction error it falls back to the fixed compensator on the last
+good estimate (the newest estimate recorded at least one window before the evidence began, else
+the initial one) and keeps the estimator running; if the command still chatters in the fixed
+law for a window, it goes on to the pass-through (``u_ref = u_c``, the kinematic-only command;
+later fallbacks go straight there). It returns to the adaptive law, the estimator restarted from the last good estimate, when every piece of
 evidence has been clear for ``recover_time``; the evidence window is kept across that switch,
 so that a relapse is seen within a fraction of a window. Each relapse within
 ``relapse_window`` of a recovery doubles the recovery time (up to ``recover_time_max``), and
@@ -56,8 +60,9 @@ from typing import NamedTuple
 
 __all__ = ['SupervisorParams', 'SupervisorStatus', 'AdaptationSupervisor', 'STATES']
 
-#: the supervisor's states, in order of caution
-STATES = ('adaptive', 'fixed', 'pass_through')
+#: the supervisor's states: warm-up (pass-through until the estimator has shown it predicts the
+#: base), then adaptive, and the two fallbacks in order of caution
+STATES = ('warmup', 'adaptive', 'fixed', 'pass_through')
 
 
 @dataclass(frozen=True)
@@ -90,6 +95,8 @@ class SupervisorParams:
         A failure this soon after a recovery doubles the recovery time [s].
     max_relapses : int
         Relapses in a row after which the fallback stays (latched).
+    warmup : float
+        Clear evidence needed before the adaptive law engages at start [s]; 0 starts adaptive.
 
     """
 
@@ -104,6 +111,7 @@ class SupervisorParams:
     recover_time_max: float = 60.0
     relapse_window: float = 10.0
     max_relapses: int = 1
+    warmup: float = 2.0
 
     def __post_init__(self):
         if not isinstance(self.enabled, bool):
@@ -120,7 +128,8 @@ class SupervisorParams:
             if f.name in ('enabled', 'tv_floor', 'prediction_error_max', 'max_relapses'):
                 continue
             val = getattr(self, f.name)
-            if not isinstance(val, (int, float)) or not math.isfinite(val) or val <= 0.0:
+            if not isinstance(val, (int, float)) or not math.isfinite(val) or val < 0.0 or (
+                    val == 0.0 and f.name != 'warmup'):
                 raise ValueError(f'supervisor {f.name} must be a number > 0, got {val!r}')
         for name in ('saturation_max', 'bound_fraction_max'):
             if getattr(self, name) > 1.0:
@@ -214,7 +223,8 @@ class AdaptationSupervisor:
         self._bound = _Window(n)
         self._prev = None
         self._steps = 0
-        self.state = 'adaptive'
+        self.state = 'warmup' if p.warmup > 0.0 else 'adaptive'
+        self._started = False
         self.reasons = ()
         self.n_fallbacks = 0
         self._clear_since = None
@@ -309,6 +319,10 @@ class AdaptationSupervisor:
             return SupervisorStatus(self.state, (), False, self.n_fallbacks)
         if self._theta0 is None:
             self._theta0 = tuple(comp.theta0.as_array().tolist())
+        if not self._started:
+            self._started = True
+            if self.state == 'warmup':
+                comp.fall_back(pass_through=True)
         cur = (out.v_cmd, out.w_cmd, float(u_c[0]), float(u_c[1]))
         if self._prev is not None:
             for i in range(4):
@@ -324,7 +338,18 @@ class AdaptationSupervisor:
         evidence = self.evidence()
         failing = any(e != 'bounds' for e in evidence)
         changed = False
-        if self.state == 'adaptive':
+        if self.state == 'warmup':
+            if failing or self._steps < self._n:
+                self._clear_since = None
+            else:
+                if self._clear_since is None:
+                    self._clear_since = t
+                if t - self._clear_since >= p.warmup:
+                    comp.resume_adaptation()
+                    self.state = 'adaptive'
+                    self._clear_since = None
+                    changed = True
+        elif self.state == 'adaptive':
             if failing:
                 if t - self._recovered_at < p.relapse_window:
                     self._recover = min(2.0 * self._recover, p.recover_time_max)

@@ -20,7 +20,7 @@ its changes over time), the controller's initial estimate, the limits, the start
 duration and the window its metrics are taken over.
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 from kobuki_mrac.core.base import BaseEffects, scheduled_theta, StepDisturbance, ThetaChange
@@ -28,11 +28,11 @@ from kobuki_mrac.core.model import KobukiLimits, Theta, theta_set
 from kobuki_mrac.core.mrac import MracGains, PAPER_GAINS
 from kobuki_mrac.core.rls import PAPER_RLS, RlsGains
 from kobuki_mrac.core.trajectory import Circle, Lemniscate, RoundedSquare
-from kobuki_mrac.core.wheels import (BatteryRamp, floor, Lift, Obstacle, Payload, PlantChange,
-                                     WheelPlant)
+from kobuki_mrac.core.wheels import (BatteryRamp, Body, floor, Lift, Obstacle, Payload,
+                                     pid_preset, PlantChange, WheelPlant)
 
 __all__ = ['Scenario', 'scenario_names', 'get_scenario', 'PAYLOAD_FACTORS', 'PAYLOAD',
-           'FAULT_SCENARIOS']
+           'FAULT_SCENARIOS', 'robustness_family', 'draw_physical']
 
 #: initial estimate of the Kobuki scenarios, relative to the truth
 _ESTIMATE_ERROR = (1.3, 0.8, 1.0, 1.0, 1.0, 1.0)
@@ -250,3 +250,97 @@ def get_scenario(name):
     if name not in sc:
         raise ValueError(f'unknown scenario {name!r}; known: {", ".join(sc)}')
     return sc[name]
+
+
+def robustness_family(base='kobuki-eight'):
+    """
+    Return the robustness family of wheel plants: one property at a time, and the corner.
+
+    Around the default TurtleBot2 (factory PID, 10 ms speed filter, hard floor, one-packet
+    delay): the command delay 0, 2 and 3 packets; the wheel PID gains x0.5 and x1.5; the
+    integral-dominant loop (``pid_preset('integral')``) and its gains x0.5, x1.5; the speed
+    filter 0, 20 and 40 ms; the friction x0 and x3; a 5 kg payload 5 cm ahead of the axle; and
+    the corner with every one of them at its worst at once (gains x1.5, filter 40 ms, friction
+    x3, 5 kg, 3 packets).
+
+    Parameters
+    ----------
+    base : str
+        The scenario they are put into.
+
+    Returns
+    -------
+    list of tuple
+        ``(label, Scenario)``.
+
+    """
+    sc = get_scenario(base)
+    p = sc.wheel_plant
+
+    def with_filter(plant, tau):
+        return plant.replace(pid=replace(plant.pid, speed_filter=tau))
+
+    ip = p.replace(pid=pid_preset('integral'))
+    members = [(f'delay {d} packets', p, d) for d in (0, 2, 3)]
+    members += [(f'PID gains x{g:g}', p.scaled(pid_gains=g), 1) for g in (0.5, 1.5)]
+    members += [('integral-dominant PID', ip, 1)]
+    members += [(f'integral-dominant x{g:g}', ip.scaled(pid_gains=g), 1) for g in (0.5, 1.5)]
+    members += [(f'speed filter {tau * 1e3:g} ms', with_filter(p, tau), 1)
+                for tau in (0.0, 0.02, 0.04)]
+    members += [(f'friction x{f:g}', p.scaled(friction=f), 1) for f in (0.0, 3.0)]
+    members += [('payload 5 kg', p.replace(payload=PAYLOAD), 1)]
+    worst = with_filter(p.scaled(pid_gains=1.5, friction=3.0), 0.04).replace(payload=PAYLOAD)
+    members += [('all at once (corner)', worst, 3)]
+    return [(label, replace(sc, name=f'{base} [{label}]', wheel_plant=plant,
+                            effects=replace(sc.effects, command_delay=delay)))
+            for label, plant, delay in members]
+
+
+def draw_physical(rng, base='kobuki-eight'):
+    """
+    Draw one wheel plant for the Monte-Carlo over physical parameters.
+
+    Total mass 2.5-10 kg (the TurtleBot2 structure 0-2.6 kg and a payload make up the rest, the
+    payload anywhere within 8 cm of the axle), the floor (hard or carpet) and the friction
+    x0.5-x2, the battery 13-16.8 V, the wheel PID gains x0.5-x1.5 (factory or
+    integral-dominant), the speed filter 0-30 ms, the encoder speed noise 0-5 mm/s, the gyro
+    noise 0-0.005 rad/s and its bias +-0.003 rad/s.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        The draws' source.
+    base : str
+        The scenario the plant is put into.
+
+    Returns
+    -------
+    tuple
+        ``(Scenario, dict)``: the scenario and what was drawn.
+
+    """
+    sc = get_scenario(base)
+    p = sc.wheel_plant
+    total = float(rng.uniform(2.5, 10.0))
+    top = float(min(2.6, max(0.0, total - p.body.base_mass) * rng.uniform(0.0, 1.0)))
+    load = max(0.0, total - p.body.base_mass - top)
+    px, py = (float(x) for x in rng.uniform(-0.08, 0.08, 2))
+    flr = floor('carpet' if rng.uniform() < 0.5 else 'hard')
+    friction = float(rng.uniform(0.5, 2.0))
+    volt = float(rng.uniform(13.0, 16.8))
+    gains = float(rng.uniform(0.5, 1.5))
+    kind = 'integral' if rng.uniform() < 0.3 else 'factory'
+    tau = float(rng.uniform(0.0, 0.03))
+    v_noise = float(rng.uniform(0.0, 0.005))
+    g_noise = float(rng.uniform(0.0, 0.005))
+    g_bias = float(rng.uniform(-0.003, 0.003))
+    plant = WheelPlant(body=Body(top_mass=top, top_yaw_inertia=0.03 * top / 2.6),
+                       payload=Payload(load, px, py), floor=flr, battery_voltage=volt,
+                       pid=replace(pid_preset(kind), speed_filter=tau)).scaled(
+                           pid_gains=gains, friction=friction)
+    eff = replace(sc.effects, velocity_noise=(v_noise, 0.0), gyro_noise=g_noise, gyro_bias=g_bias)
+    drawn = {'total_mass': total, 'top_mass': top, 'payload': load, 'payload_x': px,
+             'payload_y': py, 'floor': flr.name, 'friction': friction, 'battery': volt,
+             'pid': kind, 'pid_gains': gains, 'speed_filter': tau, 'velocity_noise': v_noise,
+             'gyro_noise': g_noise, 'gyro_bias': g_bias}
+    return replace(sc, wheel_plant=plant, effects=eff), drawn

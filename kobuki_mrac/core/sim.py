@@ -349,7 +349,7 @@ def simulate(scenario, config=None, supervisor=None):
     return Trace(rows, TRACE_COLUMNS, meta)
 
 
-def excite_open_loop(theta, t, seed=0, effects=None):
+def excite_open_loop(theta, t, seed=0, effects=None, base=None):
     """
     Drive a base open loop with random piecewise-constant commands (identification data).
 
@@ -358,14 +358,17 @@ def excite_open_loop(theta, t, seed=0, effects=None):
 
     Parameters
     ----------
-    theta : Theta
-        True plant.
+    theta : Theta or None
+        True plant of a theta base (ignored when ``base`` is given).
     t : array_like
         Sample times [s] (increasing; the base steps from one to the next).
     seed : int
-        Seed of the commands and of the base's noise.
+        Seed of the commands (and of the theta base's noise).
     effects : BaseEffects, optional
-        Base effects (default none).
+        Effects of the theta base (default none).
+    base : KobukiBase, optional
+        The base to drive instead (e.g. a :class:`kobuki_mrac.core.wheels.WheelBase`); it is
+        reset first.
 
     Returns
     -------
@@ -375,8 +378,10 @@ def excite_open_loop(theta, t, seed=0, effects=None):
 
     """
     t = np.asarray(t, dtype=float)
-    base = KobukiBase(theta, effects=effects if effects is not None else BaseEffects(),
-                      seed=seed)
+    if base is None:
+        base = KobukiBase(theta, effects=effects if effects is not None else BaseEffects(),
+                          seed=seed)
+    base.reset()
     rng = np.random.default_rng(seed)
     n = len(t)
     uv, uw = np.empty(n), np.empty(n)
