@@ -277,7 +277,7 @@ def _row_metrics(trace, window, limits=None):
 
 
 def _plants_of(name):
-    """The plants a scenario is compared on: the wheel plant and, where it applies, theta."""
+    """Return the plants a scenario is compared on: the wheels and, where it applies, theta."""
     sc = get_scenario(name)
     if sc.plant == 'theta':
         return ('theta',)
@@ -585,7 +585,7 @@ def free_run_r2(theta, delay_steps, od, uv, uw, dt):
 
 
 def _identify_bag(path):
-    """The bag tools' identification of a bag (one place to call it from)."""
+    """Identify a bag with the bag tools (the one place the bench calls them from)."""
     from kobuki_mrac.bag import read_series
     from kobuki_mrac.bag.tune import identify
     ident = identify(read_series(path), delay='auto')
@@ -1455,22 +1455,32 @@ def evaluate_targets(results):
                 ratio = max(ctl['mrac']['tv_v'] / max(kin['tv_v'], 1e-9),
                             ctl['mrac']['tv_w'] / max(kin['tv_w'], 1e-9))
                 out.append(_target(f'MRAC command variation / kinematic-only on {tag}', ratio,
-                                   f'<= {TV_RATIO_MAX:g} (v and w)', ratio <= TV_RATIO_MAX))
+                                   f'<= {TV_RATIO_MAX:g} (v and w)', ratio <= TV_RATIO_MAX,
+                                   '' if ratio <= TV_RATIO_MAX else
+                                   f'TV v {ctl["mrac"]["tv_v"]:.2f} vs {kin["tv_v"]:.2f}, '
+                                   f'w {ctl["mrac"]["tv_w"]:.2f} vs {kin["tv_w"]:.2f}; '
+                                   f'fallbacks {ctl["mrac"].get("fallbacks")}'))
             if name == 'kobuki-payload':
                 for b, goal in (('fixed', PAYLOAD_VS_FIXED), ('kinematic', PAYLOAD_VS_KINEMATIC)):
                     if b in ctl:
                         r = ours / ctl[b]['rms']
                         out.append(_target(f'MRAC / {b} with a 5 kg payload ({plant} plant)', r,
-                                           f'<= {goal:g}', r <= goal))
+                                           f'<= {goal:g}', r <= goal,
+                                           '' if r <= goal else
+                                           f'{_mm(ours)} mm vs {_mm(ctl[b]["rms"])} mm'))
             rec = ctl['mrac'].get('recovery')
             if rec is not None:
                 out.append(_target(f'MRAC back within {RECOVERY_ERROR * 100:g} cm after the '
                                    f'fault of {name} [s]', rec, f'<= {RECOVERY_MAX:g}',
-                                   rec <= RECOVERY_MAX))
+                                   rec <= RECOVERY_MAX, '' if rec <= RECOVERY_MAX else
+                                   'the robot is behind the moving reference after the fault '
+                                   'and closes the gap at most at the speed limit; kinematic '
+                                   f'only: {_fmt(ctl.get("kinematic", {}).get("recovery"), 2)} '
+                                   's'))
             ok = ctl['mrac']['finite'] and ctl['mrac']['within_limits']
             if not ok:
                 out.append(_target(f'MRAC commands finite and within the limits on {tag}',
-                                   False, 'True', False))
+                                   False, 'True', False, 'a non-finite or out-of-limit command'))
         eight = next((r for r in rows if r['scenario'] == 'kobuki-eight'
                       and r['plant'] == 'theta'), None)
         if eight is not None and 'mrac' in eight['controllers']:
@@ -1486,10 +1496,14 @@ def evaluate_targets(results):
                            not bad, ('failing: ' + ', '.join(bad)) if bad else ''))
     ident = results.get('identification')
     if ident:
-        low = min(min(r['held_out_r2']) for r in ident)
+        worst = min(ident, key=lambda r: min(r['held_out_r2']))
+        low = min(worst['held_out_r2'])
         out.append(_target('identification from a wheel-plant bag: held-out free-run R^2 '
                            '(worst of v, w, every configuration)', low,
-                           f'>= {HELD_OUT_R2_MIN}', low >= HELD_OUT_R2_MIN))
+                           f'>= {HELD_OUT_R2_MIN}', low >= HELD_OUT_R2_MIN,
+                           '' if low >= HELD_OUT_R2_MIN else
+                           f'worst: {worst.get("config", "?")}; the theta model misses the '
+                           'wheel plant (see the README: where the theta model misses)'))
     for mc in (results.get('montecarlo_wheels'), results.get('montecarlo')):
         if not mc:
             continue
@@ -1505,7 +1519,9 @@ def evaluate_targets(results):
                 out.append(_target(f'Monte-Carlo wall time ({mc["runs"]} runs x '
                                    f'{len(mc["controllers"])} controllers, {mc["workers"]} '
                                    'workers) [s]', mc['wall_time'], f'<= {MC_WALL_MAX:g}',
-                                   mc['wall_time'] <= MC_WALL_MAX))
+                                   mc['wall_time'] <= MC_WALL_MAX,
+                                   '' if mc['wall_time'] <= MC_WALL_MAX else
+                                   'see where_the_time_goes.offline (the same loop)'))
         others = {c: v['failures'] for c, v in mc['controllers'].items() if c != 'mrac'}
         if others:
             out.append(_target(f'Monte-Carlo failures of the baselines ({mc["kind"]}, for '
@@ -1616,6 +1632,8 @@ def where_the_time_goes(results, targets, quick=False):
 
     """
     missed = {t['target'] for t in targets if t['status'] == 'MISS'}
+    if any(t.startswith('Monte-Carlo wall time') for t in missed):
+        missed.add('offline simulator real-time factor')
     out = {}
     if any(t.startswith('core step') for t in missed):
         out['compute'] = _profile_top(lambda: _step_loop(1000 if quick else 3000,
@@ -2012,9 +2030,9 @@ def run_bench(a, log=print):
         res['montecarlo'] = run_montecarlo(runs, a.seed, a.mc_workers, duration=a.mc_duration,
                                            log=log, kind='theta')
     if 'identification' in sections:
+        configs = identification_configs()[:1] if q else None
         res['identification'] = run_identification(40.0 if q else 120.0, a.seed + 1, log,
-                                                    identification_configs()[:1] if q
-                                                    else None)
+                                                   configs)
         res['step_responses'] = step_responses()
     if 'compute' in sections:
         steps = a.compute_steps if a.compute_steps is not None else (2000 if q else 20000)

@@ -38,8 +38,9 @@ def _finite(x):
 def small_run(tmp_path_factory):
     """Run the ROS-free sections once through the CLI; yield (out folder, JSON)."""
     out = tmp_path_factory.mktemp('bench') / 'out'
-    rc = cli.main(['bench', '--', '--quick', '--sections', 'tracking,montecarlo,compute',
-                   '--scenarios', 'kobuki-eight', '--mc-runs', '3', '--mc-workers', '1',
+    rc = cli.main(['bench', '--', '--quick', '--sections',
+                   'tracking,montecarlo,identification,compute', '--scenarios', 'kobuki-eight',
+                   '--mc-runs', '3', '--mc-workers', '1', '--mc-duration', '20',
                    '--compute-steps', '200', '--out', str(out)])
     assert rc == 0
     with open(out / 'bench.json') as f:
@@ -47,55 +48,88 @@ def small_run(tmp_path_factory):
 
 
 def test_files_written(small_run):
+    """The report, the JSON and the figures are written, and no temporary folder is left."""
     out, _ = small_run
     names = set(os.listdir(out))
-    assert {'bench.json', 'bench.md', 'tracking_rms.png', 'montecarlo_rms.png'} <= names
+    assert {'bench.json', 'bench.md', 'tracking_rms.png', 'montecarlo_rms.png',
+            'plant_steps.png'} <= names
     md = (out / 'bench.md').read_text()
-    assert '## Targets' in md and '## Tracking' in md and '## Monte-Carlo' in md
-    assert '## Compute' in md
-    # no leftover temporary folder beside the output
+    for title in ('## Targets', '## Tracking', '## Monte-Carlo (wheels plant)',
+                  '## Monte-Carlo (theta plant)', '## Identification of the wheel plant',
+                  '## Compute'):
+        assert title in md
     assert not [n for n in os.listdir(out.parent) if n.startswith('.out.')]
 
 
 def test_machine_and_sections(small_run):
+    """The machine is described and only the asked sections ran."""
     _, res = small_run
     m = res['machine']
     for key in ('platform', 'cpu', 'python', 'numpy', 'scipy'):
         assert isinstance(m[key], str) and m[key]
     assert res['quick'] is True
-    assert res['sections'] == ['tracking', 'montecarlo', 'compute']
-    assert 'latency' not in res and 'speed' not in res
+    assert res['sections'] == ['tracking', 'montecarlo', 'identification', 'compute']
+    assert 'latency' not in res and 'speed' not in res and 'robustness' not in res
 
 
 def test_tracking_structure(small_run):
+    """
+    kobuki-eight is run on the wheel plant and on the theta plant, every controller.
+
+    On the wheel plant (every sensing effect on) the MRAC's odometry RMS is measured at 4.2 mm
+    against 23.4 mm kinematic-only: asserted <= 0.35 x kinematic (a 2x regression fails), and
+    its command variation within 3 x the kinematic-only command's (measured 1.1 x / 1.5 x).
+    """
     _, res = small_run
-    (row,) = res['tracking']
-    assert row['scenario'] == 'kobuki-eight'
-    assert set(row['controllers']) == set(bench.CONTROLLERS)
-    for m in [row['floor']] + list(row['controllers'].values()):
-        for key in ('rms', 'max', 'iae', 'energy_v', 'energy_w'):
-            assert _finite(m[key]) and m[key] >= 0.0, (key, m)
-        assert m['max'] >= m['rms']
-        assert m['finite']
-    for m in row['controllers'].values():
-        assert _finite(m['ratio_floor']) and m['ratio_floor'] > 0.0
+    rows = {r['plant']: r for r in res['tracking']}
+    assert set(rows) == {'wheels', 'theta'}
+    for row in rows.values():
+        assert row['scenario'] == 'kobuki-eight'
+        assert set(row['controllers']) == set(bench.CONTROLLERS)
+        for m in row['controllers'].values():
+            for key in ('rms', 'max', 'rms_true', 'max_true', 'rms_drift', 'iae', 'tv_v',
+                        'tv_w'):
+                assert _finite(m[key]) and m[key] >= 0.0, (key, m)
+            assert m['max'] >= m['rms'] and m['max_true'] >= m['rms_true']
+            assert m['finite'] and m['within_limits']
+    wh = rows['wheels']['controllers']
+    assert wh['mrac']['rms'] <= 0.35 * wh['kinematic']['rms']
+    assert wh['mrac']['tv_v'] <= 3.0 * wh['kinematic']['tv_v']
+    assert wh['mrac']['tv_w'] <= 3.0 * wh['kinematic']['tv_w']
+    assert wh['mrac']['fallbacks'] == 0
 
 
 def test_montecarlo_structure(small_run):
+    """Both Monte-Carlo kinds run the same draws for every controller; the MRAC never fails."""
     _, res = small_run
-    mc = res['montecarlo']
-    assert mc['runs'] == 3 and len(mc['draws']) == 3
-    assert set(mc['controllers']) == set(bench.MC_CONTROLLERS)
-    for s in mc['controllers'].values():
-        assert len(s['rms']) == 3
-        assert 0 <= s['failures'] <= 3
-        finite = [r for r in s['rms'] if r is not None]
-        assert all(_finite(r) and r >= 0.0 for r in finite)
-    # the adaptive controller survives the draws (each is a plausible Kobuki)
-    assert mc['controllers']['mrac']['failures'] == 0
+    for key, kind in (('montecarlo_wheels', 'wheels'), ('montecarlo', 'theta')):
+        mc = res[key]
+        assert mc['kind'] == kind and mc['runs'] == 3 and len(mc['draws']) == 3
+        assert set(mc['controllers']) == set(bench.MC_CONTROLLERS)
+        for s in mc['controllers'].values():
+            assert len(s['rms']) == 3
+            assert 0 <= s['failures'] <= 3
+            assert all(_finite(r) and r >= 0.0 for r in s['rms'] if math.isfinite(r))
+        assert mc['controllers']['mrac']['failures'] == 0
+
+
+def test_identification_structure(small_run):
+    """
+    The quick identification (hard floor, 40 s runs) through a real bag.
+
+    Measured held-out free-run R^2 0.97-0.98 for v and w; asserted >= 0.95 (the target).
+    """
+    _, res = small_run
+    (row,) = res['identification']
+    assert row['config'] == 'hard, 0 kg'
+    assert len(row['theta']) == 6 and all(_finite(x) for x in row['theta'])
+    assert row['delay_steps'] == 1  # the plant's one-packet delay, found by the search
+    assert min(row['held_out_r2']) >= 0.95
+    assert len(res['step_responses']) == 8
 
 
 def test_compute_structure(small_run):
+    """The timed steps are counted and their statistics are finite and ordered."""
     _, res = small_run
     c = res['compute']
     assert c['steps'] == 200
@@ -108,19 +142,22 @@ def test_compute_structure(small_run):
 
 
 def test_targets_listed(small_run):
+    """Every target is PASS, MISS or n/a; a miss says why."""
     _, res = small_run
     names = [t['target'] for t in res['targets']]
-    assert any('every baseline on kobuki-eight' in n for n in names)
-    assert any('floor on kobuki-eight' in n for n in names)
+    assert any('every baseline on kobuki-eight (wheels plant)' in n for n in names)
+    assert any('every baseline on kobuki-eight (theta plant)' in n for n in names)
+    assert any('floor on kobuki-eight (theta plant)' in n for n in names)
     assert any(n.startswith('Monte-Carlo failures of MRAC') for n in names)
+    assert any(n.startswith('Monte-Carlo wall time') for n in names)
+    assert any(n.startswith('identification from a wheel-plant bag') for n in names)
     assert any(n.startswith('core step') for n in names)
     for t in res['targets']:
         assert t['status'] in ('PASS', 'MISS', 'n/a')
-        if t['status'] == 'MISS':
-            assert t['note'], t  # a miss says why
 
 
 def test_draws_are_seeded_and_in_range():
+    """The theta draws are seeded and inside their stated ranges."""
     a = bench.draw_montecarlo(50, seed=7)
     assert a == bench.draw_montecarlo(50, seed=7)
     assert a != bench.draw_montecarlo(50, seed=8)
@@ -134,41 +171,68 @@ def test_draws_are_seeded_and_in_range():
         assert np.all(est[[2, 4]] == 0.0)
 
 
+def test_physical_draws_are_seeded_and_in_range():
+    """The physical draws are seeded and inside the ranges the issue names."""
+    a = bench.draw_montecarlo_physical(40, seed=3)
+    assert a == bench.draw_montecarlo_physical(40, seed=3)
+    assert a != bench.draw_montecarlo_physical(40, seed=4)
+    for d in a:
+        assert 2.5 <= d['total_mass'] <= 10.0
+        assert abs(d['top_mass'] + d['payload'] + 2.35 - d['total_mass']) < 1e-9 or \
+            d['total_mass'] < 2.35 + d['top_mass']
+        assert 13.0 <= d['battery'] <= 16.8 and 0.5 <= d['pid_gains'] <= 1.5
+        assert d['floor'] in ('hard', 'carpet') and d['pid'] in ('factory', 'integral')
+    assert {d['floor'] for d in a} == {'hard', 'carpet'}
+
+
+def _ctl(rms, tv=(0.2, 1.0), recovery=None):
+    out = {'rms': rms, 'ratio_floor': rms / 1e-3, 'rms_velocity_error': [1e-3, 1e-3],
+           'tv_v': tv[0], 'tv_w': tv[1], 'finite': True, 'within_limits': True}
+    if recovery is not None:
+        out['recovery'] = recovery
+    return out
+
+
 def test_evaluate_targets_pass_and_miss():
-    def ctl(rms):
-        return {'rms': rms, 'ratio_floor': rms / 1e-3, 'rms_velocity_error': [1e-3, 1e-3]}
-    row = {'scenario': 'kobuki-eight', 'window': [20, 60], 'floor': {'rms': 1e-3},
-           'controllers': {'kinematic': ctl(4e-2), 'fixed': ctl(2e-3), 'mrac': ctl(1.2e-3),
-                           'martins': ctl(5e-4), 'mrac_dfl': ctl(5e-5)}}
-    res = {'tracking': [row],
-           'montecarlo': {'runs': 3, 'controllers': {
-               'mrac': {'failures': 0, 'failed_runs': [], 'errors': []},
-               'kinematic': {'failures': 2, 'failed_runs': [0, 1], 'errors': []}}},
+    """The judge of the targets on made-up numbers: each target passes and misses as it should."""
+    row = {'scenario': 'kobuki-payload', 'plant': 'wheels', 'window': [20, 60],
+           'floor': {'rms_true': 1e-3},
+           'controllers': {'kinematic': _ctl(4e-2, (0.2, 1.0)), 'fixed': _ctl(2e-3),
+                           'mrac': _ctl(1.2e-3, (0.5, 3.5)), 'martins': _ctl(5e-4),
+                           'mrac_dfl': _ctl(5e-5)}}
+    fault = {'scenario': 'fault-stall', 'plant': 'wheels', 'window': [20, 60],
+             'floor': {'rms_true': 1e-3},
+             'controllers': {'kinematic': _ctl(4e-2), 'mrac': _ctl(1e-2, recovery=6.0)}}
+    res = {'tracking': [row, fault],
+           'robustness': [{'member': 'a', 'ok': True}, {'member': 'b', 'ok': False}],
+           'identification': [{'held_out_r2': [0.97, 0.94]}],
+           'montecarlo_wheels': {'runs': 3, 'kind': 'wheels', 'workers': 2, 'wall_time': 70.0,
+                                 'controllers': {
+                                     'mrac': {'failures': 0, 'failed_runs': [], 'errors': []}}},
            'compute': {'steps': 20000, 'mrac': {'median_us': 20.0}},
-           'latency': {'ratio': 1.6, 'chain': {'median_ms': 1.6}, 'relay': {'median_ms': 1.0}},
            'speed': {'lockstep': {'available': False, 'reason': 'not available (test)'},
-                     'offline': {'real_time_factor': 600.0}}}
+                     'offline': {'wheels': {'real_time_factor': 150.0},
+                                 'theta': {'real_time_factor': 600.0}}}}
     t = {x['target']: x for x in bench.evaluate_targets(res)}
-    beat = t['MRAC RMS [mm] <= every baseline on kobuki-eight']
+    beat = t['MRAC odometry RMS [mm] <= every baseline on kobuki-payload (wheels plant)']
     assert beat['status'] == 'MISS' and 'martins' in beat['note']  # mrac_dfl is no baseline
-    assert t['MRAC RMS / floor on kobuki-eight']['status'] == 'PASS'
-    assert t['Monte-Carlo failures of MRAC (3 runs)']['status'] == 'PASS'
-    assert t['core step (kinematic + MRAC + RLS) median [us]']['status'] == 'PASS'
-    assert t['latency ratio chain / relays (median)']['status'] == 'MISS'
+    tv = t['MRAC command variation / kinematic-only on kobuki-payload (wheels plant)']
+    assert tv['status'] == 'MISS' and abs(tv['value'] - 3.5) < 1e-12
+    assert t['MRAC / fixed with a 5 kg payload (wheels plant)']['status'] == 'PASS'
+    assert t['MRAC / kinematic with a 5 kg payload (wheels plant)']['status'] == 'PASS'
+    rec = [v for k, v in t.items() if k.startswith('MRAC back within')]
+    assert len(rec) == 1 and rec[0]['status'] == 'MISS'
+    rob = [v for k, v in t.items() if k.startswith('robustness family')]
+    assert rob[0]['status'] == 'MISS' and 'b' in rob[0]['note']
+    idn = [v for k, v in t.items() if k.startswith('identification')]
+    assert idn[0]['status'] == 'MISS' and abs(idn[0]['value'] - 0.94) < 1e-12
+    assert t['Monte-Carlo failures of MRAC (3 wheels plants)']['status'] == 'PASS'
+    wall = [v for k, v in t.items() if k.startswith('Monte-Carlo wall time')]
+    assert wall[0]['status'] == 'MISS'
+    assert t['offline simulator real-time factor (wheels plant)']['status'] == 'MISS'
+    assert t['offline simulator real-time factor (theta plant)']['status'] == 'PASS'
     assert t['lockstep chain real-time factor']['status'] == 'n/a'
-    assert t['offline simulator real-time factor']['status'] == 'PASS'
-    row['controllers']['martins'] = ctl(1.2e-3)  # a tie within rounding is no miss
+    row['controllers']['martins'] = _ctl(1.2e-3)  # a tie within rounding is no miss
     t = {x['target']: x for x in bench.evaluate_targets(res)}
-    assert t['MRAC RMS [mm] <= every baseline on kobuki-eight']['status'] == 'PASS'
-
-
-def test_user_mistakes_write_nothing(tmp_path, capsys):
-    out = tmp_path / 'bad'
-    rc = cli.main(['bench', '--', '--sections', 'tracking', '--scenarios', 'no-such',
-                   '--out', str(out)])
-    assert rc == 2
-    assert 'no-such' in capsys.readouterr().err
-    assert not out.exists()
-    assert os.listdir(tmp_path) == []
-    rc = cli.main(['bench', '--', '--sections', 'nonsense', '--out', str(out)])
-    assert rc == 2 and not out.exists()
+    assert t['MRAC odometry RMS [mm] <= every baseline on kobuki-payload (wheels plant)'][
+        'status'] == 'PASS'

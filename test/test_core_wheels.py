@@ -130,7 +130,7 @@ def test_held_command_reaches_the_command(floor_name, mass):
     Mean of the true speed over [5, 6] s within 0.5 % of the command (the brief's 1 %
     tightened; measured -0.21 % to -0.33 % over both floors and payloads, both channels), the
     other channel near 0 (|v| < 5 mm/s, |w| < 0.01 rad/s; measured <= 4.2 mm/s and 1e-12).
-    Without the integral (I = 0) the error is 15-20 % (measured), so the bound needs it.
+    Without the integral (I = 0) the error is 22-28 % (measured), so the bound needs it.
     """
     plant = WheelPlant(floor=floor(floor_name), payload=Payload(mass))
     lin = _held(plant, 0.3, 0.0, 6.0)
@@ -392,7 +392,8 @@ def test_substeps_2_matches_substeps_8_on_a_random_sequence():
     rad/s, RMS 0.018 rad/s, max position 24 mm (over a 7 m path), max heading 0.03 rad.
     Asserted: 8 mm/s, 2.5 mm/s, 0.09 rad/s, 0.03 rad/s, 40 mm, 0.06 rad. Most of it is not
     integration error but the encoder quantization the PID sees (a tick earlier or later):
-    16 vs 8 substeps differ as much. The runs differ at all (> 0.1 mm/s).
+    16 vs 8 substeps differ as much. The runs differ at all (> 0.1 mm/s); a coarser
+    integration shows: 1 substep vs 16 gives max |dv| 14.2 mm/s (measured), over the bound.
     """
     a, b = _random_run(2), _random_run(8)
     dv, dw = a['v'] - b['v'], a['w'] - b['w']

@@ -179,10 +179,11 @@ def theta_to_arx(theta, dt):
     return (av, bv, bv * theta.theta3), (aw, bw, bw * theta.theta5)
 
 
-def _project(p, dt, g):
+def _project(p, dt, g, alpha_bounds=None):
     """Project ``(alpha, beta, gamma, delta)`` onto the bounds; return it and theta, offset."""
-    a_lo = math.exp(-dt / g.tau_min)
-    a_hi = math.exp(-dt / g.tau_max)
+    if alpha_bounds is None:
+        alpha_bounds = (math.exp(-dt / g.tau_min), math.exp(-dt / g.tau_max))
+    a_lo, a_hi = alpha_bounds
     a = min(max(p[0], a_lo), a_hi)
     inv_gain = (1.0 - a) / p[1] if p[1] > 0.0 else 1.0 / g.gain_min
     inv_gain = min(max(inv_gain, 1.0 / g.gain_max), 1.0 / g.gain_min)
@@ -359,13 +360,11 @@ class RlsEstimator:
         self._theta_t = tuple(self.theta0.as_array().tolist())
         self._x_prev = None
         self._u_hist = deque(maxlen=int(g.delay_steps) + 1)
+        self._alpha_bounds = (math.exp(-self.dt / g.tau_min), math.exp(-self.dt / g.tau_max))
         self.n_updates = 0
         #: prior one-step prediction errors of the last sample, (v, w) [m/s, rad/s]
         self.prediction_error = (0.0, 0.0)
-        #: which bound the projection enforced at the last update, per channel: (time
-        #: constant, DC gain, coupling) for v (theta1, theta4, theta3) and w (theta2, theta6,
-        #: theta5)
-        self.at_bounds = ((False, False, False), (False, False, False))
+        self._raw = None
 
     def interrupt(self):
         """Forget the previous sample and the command history (the data stream was cut)."""
@@ -378,6 +377,24 @@ class RlsEstimator:
         if self._theta is None:
             self._theta = Theta(*self._theta_t)
         return self._theta
+
+    @property
+    def at_bounds(self):
+        """
+        Tell which bound the projection enforced at the last update.
+
+        Returns
+        -------
+        tuple of tuple of bool
+            Per channel, whether ``(alpha, beta, gamma)`` were moved: for v (theta1/theta4
+            time constant, DC gain, theta3 coupling), likewise for w.
+
+        """
+        if self._raw is None:
+            return (False, False, False), (False, False, False)
+        raw_v, pv, raw_w, pw = self._raw
+        return (tuple(_moved(raw_v[i], pv[i]) for i in range(3)),
+                tuple(_moved(raw_w[i], pw[i]) for i in range(3)))
 
     @property
     def theta_tuple(self):
@@ -421,13 +438,14 @@ class RlsEstimator:
             True when the sample was used.
 
         """
-        u_new = (float(u_applied[0]), float(u_applied[1]))
-        x_new = (float(x[0]), float(x[1]))
-        if not all(abs(z) < _HUGE for z in u_new + x_new):  # also catches nan
+        u0n, u1n = float(u_applied[0]), float(u_applied[1])
+        xv, xw = float(x[0]), float(x[1])
+        # also catches nan
+        if not (abs(u0n) < _HUGE and abs(u1n) < _HUGE and abs(xv) < _HUGE and abs(xw) < _HUGE):
             self.interrupt()  # neither this sample nor the next regression over it
             return False
-        self._u_hist.append(u_new)
-        x_prev, self._x_prev = self._x_prev, x_new
+        self._u_hist.append((u0n, u1n))
+        x_prev, self._x_prev = self._x_prev, (xv, xw)
         if x_prev is None or len(self._u_hist) < self._u_hist.maxlen:
             return False
         u = self._u_hist[0]
@@ -437,31 +455,38 @@ class RlsEstimator:
         dz_v, dz_w = g.error_dead_zone
         phi_v = (v0, u[0], w0 * w0, 1.0)
         phi_w = (w0, u[1], -v0 * w0, 1.0)
-        self.prediction_error = (self._x_prev[0] - self._v.predict(phi_v),
-                                 self._x_prev[1] - self._w.predict(phi_w))
-        if math.sqrt(phi_v[1] ** 2 + phi_v[0] ** 2) > g.min_regressor and (
-                dz_v <= 0.0 or abs(self._x_prev[0] - self._v.predict(phi_v)) > dz_v):
-            self._v.update(phi_v, self._x_prev[0])
+        pv, pw = self._v.p, self._w.p
+        if self._v.n == 3:
+            ev = xv - (pv[0] * v0 + pv[1] * u[0] + pv[2] * phi_v[2])
+            ew = xw - (pw[0] * w0 + pw[1] * u[1] + pw[2] * phi_w[2])
+        else:
+            ev = xv - self._v.predict(phi_v)
+            ew = xw - self._w.predict(phi_w)
+        self.prediction_error = (ev, ew)
+        mr2 = g.min_regressor * g.min_regressor
+        if u[0] * u[0] + v0 * v0 > mr2 and (dz_v <= 0.0 or abs(ev) > dz_v):
+            self._v.update(phi_v, xv)
             used = True
-        if math.sqrt(phi_w[1] ** 2 + phi_w[0] ** 2) > g.min_regressor and (
-                dz_w <= 0.0 or abs(self._x_prev[1] - self._w.predict(phi_w)) > dz_w):
-            self._w.update(phi_w, self._x_prev[1])
+        if u[1] * u[1] + w0 * w0 > mr2 and (dz_w <= 0.0 or abs(ew) > dz_w):
+            self._w.update(phi_w, xw)
             used = True
         if used:
             self.n_updates += 1
             n = self._v.n
-            raw_v, raw_w = self._v.p[:3], self._w.p[:3]
-            pv, (t1, t3, t4), dv = _project(self._v.p + [0.0], self.dt, g)
-            pw, (t2, t5, t6), dw = _project(self._w.p + [0.0], self.dt, g)
-            self.at_bounds = (tuple(abs(a - b) > 1e-12 * max(1.0, abs(a))
-                                    for a, b in zip(raw_v, pv[:3])),
-                              tuple(abs(a - b) > 1e-12 * max(1.0, abs(a))
-                                    for a, b in zip(raw_w, pw[:3])))
+            raw_v, raw_w = self._v.p, self._w.p
+            pv, (t1, t3, t4), dv = _project(raw_v + [0.0], self.dt, g, self._alpha_bounds)
+            pw, (t2, t5, t6), dw = _project(raw_w + [0.0], self.dt, g, self._alpha_bounds)
+            self._raw = (raw_v, pv, raw_w, pw)  # for at_bounds, computed when asked
             self._v.p, self._w.p = pv[:n], pw[:n]
             self._theta_t = (t1, t2, t3, t4, t5, t6)
             self._theta = None
             self._offset = (dv, dw)
         return used
+
+
+def _moved(a, b):
+    """Tell whether the projection moved a parameter (beyond rounding)."""
+    return abs(a - b) > 1e-12 * max(1.0, abs(a))
 
 
 class DelaySearch:
