@@ -365,6 +365,44 @@ def test_last_good_estimate_is_one_window_before_the_trigger():
     assert th[0] == pytest.approx(1.0 + 2.98)
 
 
+def test_recovery_restarts_from_an_estimate_recorded_before_the_evidence():
+    """
+    Check the estimate the estimator restarts from on recovery (module doc: the last good).
+
+    The fake estimate encodes the time (theta1 = 1 + t). Every command saturated from 5.0 s
+    on: the saturated fraction passes 0.75 at 6.50 s (fallback), while estimates were still
+    recorded at 5.48, 5.98 and 6.48 s, during the failure (on the wheel plant: during a
+    stall, with the time constants wound up to their 5 s bound). fall_back gets the newest
+    one at least a window before the trigger, 4.48 s (theta1 = 5.48: before the failure
+    began). On the recovery (clear evidence from 6.52 s, resume 5 s later) resume_adaptation
+    must get an estimate recorded before the failure began (theta1 <= 6.0), the same as the
+    fixed law's; measured: theta1 = 7.48, the one recorded at 6.48 s inside the failure (the
+    newest one a window before the recovery, not before the failure).
+    """
+    def theta(k):
+        return (1.0 + k * DT, 1.0, 0.0, 1.0, 0.0, 1.0)
+    sup, comp = AdaptationSupervisor(_params(), DT), _FakeComp()
+    _feed(sup, comp, 0, 250, theta=theta)
+    log = _feed(sup, comp, 250, 400, sat=lambda k: True, theta=theta)
+    t_fb, st = _first_change(log)
+    assert t_fb == pytest.approx(6.50) and st.state == 'fixed'
+    fb_theta = comp.calls[-1][1]
+    assert fb_theta[0] == pytest.approx(1.0 + 4.48)
+    k_fb = int(round(t_fb / DT))
+    # clear from the step after the fallback (the samples after it up to k = 399 were fed
+    # saturated, but the window restarted at the fallback: refeed from there)
+    sup, comp = AdaptationSupervisor(_params(), DT), _FakeComp()
+    _feed(sup, comp, 0, 250, theta=theta)
+    _feed(sup, comp, 250, k_fb + 1, sat=lambda k: True, theta=theta)
+    assert sup.state == 'fixed'
+    k_rec, st = _recover_k(sup, comp, k_fb + 1, k_fb + 1000, theta=theta)
+    assert st.state == 'adaptive'
+    name, th = comp.calls[-1]
+    assert name == 'resume'
+    assert th[0] <= 1.0 + 5.0, f'restarted from the estimate of t = {th[0] - 1.0:.2f} s'
+    assert th == comp.calls[0][1]
+
+
 def test_no_good_estimate_falls_back_on_the_initial_one():
     """Check a failure in the first window: fall_back gets comp.theta0 (nothing recorded)."""
     sup, comp = AdaptationSupervisor(_params(), DT), _FakeComp()

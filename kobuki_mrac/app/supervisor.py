@@ -36,21 +36,22 @@ during its start), a saturated fraction of 0.54 and prediction errors of 0.087 m
 0.29 rad/s; the failing configurations (the paper's gains, a 4 s RLS memory, a wrong fixed
 delay) reached ratios of 63 to 318, saturation up to 1.0 and w errors of 0.40 to 0.91.
 
-It starts in **warm-up**: the pass-through (``u_ref = u_c``) while the estimator learns from
-the data, until its prediction error has been clear for ``warmup`` seconds (a prior estimate
-far from the base, the nominal one on a stiff base for instance, would otherwise drive the
+It starts in **warm-up**: the pass-through (``u_ref = u_c``) while the estimator learns from the
+data, until its prediction error has been clear for ``warmup`` seconds (a prior estimate far
+from the base, the nominal one on a stiff base for instance, would otherwise drive the
 certainty-equivalence law into seconds of chatter before the estimate converges). Then the
-adaptive law takes over. On chatter, saturation or prediction error it falls back to the fixed compensator on the last
-good estimate (the newest estimate recorded at least one window before the evidence began, else
-the initial one) and keeps the estimator running; if the command still chatters in the fixed
-law for a window, it goes on to the pass-through (``u_ref = u_c``, the kinematic-only command;
-later fallbacks go straight there). It returns to the adaptive law, the estimator restarted from the last good estimate, when every piece of
-evidence has been clear for ``recover_time``; the evidence window is kept across that switch,
-so that a relapse is seen within a fraction of a window. Each relapse within
-``relapse_window`` of a recovery doubles the recovery time (up to ``recover_time_max``), and
-after ``max_relapses`` relapses in a row the fallback is latched until :meth:`reset` (a plant
-the adaptation cannot handle stays on the safe law instead of cycling). Every change is
-reported with its reasons (the node puts them in ``/diagnostics``).
+adaptive law takes over. On chatter, saturation or prediction error it falls back to the fixed
+compensator on the last good estimate (the newest estimate recorded at least one window before
+the evidence began, else the initial one) and keeps the estimator running; if the command still
+chatters in the fixed law for a window, it goes on to the pass-through (``u_ref = u_c``, the
+kinematic-only command; later fallbacks go straight there). It returns to the adaptive law, the
+estimator restarted from the last good estimate, when every piece of evidence has been clear for
+``recover_time``; the evidence window is kept across that switch, so that a relapse is seen
+within a fraction of a window. Each relapse within ``relapse_window`` of a recovery doubles the
+recovery time (up to ``recover_time_max``), and after ``max_relapses`` relapses in a row the
+fallback is latched until :meth:`reset` (a plant the adaptation cannot handle stays on the safe
+law instead of cycling). Every change is reported with its reasons (the node puts them in
+``/diagnostics``).
 """
 
 from collections import deque

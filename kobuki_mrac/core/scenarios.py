@@ -180,26 +180,31 @@ def _scenarios():
                  start=eight0, plant='wheels', effects=KOBUKI),
         Scenario('kobuki-payload', 'kobuki-eight with +5 kg slightly off the axle put on at '
                  't = 20 s', _eight, kob, kob0, lim, 60.0, (25.0, 60.0),
-                 schedule=(ThetaChange(20.0, _payload(kob)),), start=eight0, plant='wheels', effects=KOBUKI,
+                 schedule=(ThetaChange(20.0, _payload(kob)),), start=eight0, plant='wheels',
+                 effects=KOBUKI,
                  events=(PlantChange(20.0, payload=PAYLOAD),)),
         Scenario('kobuki-circle', 'Circle R = 1 m at 0.3 m/s for 10 minutes: not persistently '
                  'exciting', _kobuki_circle, kob, kob0, lim, 600.0, (20.0, 600.0),
                  plant='wheels', effects=KOBUKI),
         Scenario('kobuki-square', 'Rounded square (1.5 m sides, continuous curvature) at '
-                 '0.3 m/s, 3 laps', _square, kob, kob0, lim, 60.0, (20.0, 60.0), plant='wheels', effects=KOBUKI),
+                 '0.3 m/s, 3 laps', _square, kob, kob0, lim, 60.0, (20.0, 60.0), plant='wheels',
+                 effects=KOBUKI),
         Scenario('kobuki-eight-fast', 'Aggressive figure eight A = 0.9 m, T = 19 s, near the '
                  'Kobuki limits', _eight_fast, kob, kob0, lim, 57.0, (19.0, 57.0),
-                 start=(0.0, 0.0, _eight_fast().sample(0.0).yaw, 0.0, 0.0), plant='wheels', effects=KOBUKI),
+                 start=(0.0, 0.0, _eight_fast().sample(0.0).yaw, 0.0, 0.0), plant='wheels',
+                 effects=KOBUKI),
         # what a TurtleBot2 meets (wheel plant only: the theta plant has no such events)
         Scenario('fault-stall', 'kobuki-eight, both wheels blocked by an obstacle from 25 s to '
                  '27 s (the current limit holds them)', _eight, kob, kob0, lim, 60.0,
-                 (20.0, 60.0), start=eight0, plant='wheels', effects=KOBUKI, events=(Obstacle(25.0, 27.0),),
+                 (20.0, 60.0), start=eight0, plant='wheels', effects=KOBUKI,
+                 events=(Obstacle(25.0, 27.0),),
                  fault=(25.0, 27.0)),
         Scenario('fault-lift', 'kobuki-eight, the robot lifted for 0.5 s at 25 s (wheels spin '
                  'free)', _eight, kob, kob0, lim, 60.0, (20.0, 60.0), start=eight0,
                  plant='wheels', effects=KOBUKI, events=(Lift(25.0, 25.5),), fault=(25.0, 25.5)),
         Scenario('fault-battery', 'kobuki-eight while the battery sags from 16.8 V to 13.2 V',
-                 _eight, kob, kob0, lim, 60.0, (20.0, 60.0), start=eight0, plant='wheels', effects=KOBUKI,
+                 _eight, kob, kob0, lim, 60.0, (20.0, 60.0), start=eight0, plant='wheels',
+                 effects=KOBUKI,
                  wheel_plant=WheelPlant(battery_voltage=16.8),
                  events=(BatteryRamp(0.0, 60.0, 13.2),), fault=(0.0, 60.0)),
         Scenario('fault-floor', 'kobuki-eight from carpet onto a hard floor at 30 s', _eight, kob,
@@ -207,7 +212,8 @@ def _scenarios():
                  wheel_plant=WheelPlant(floor=floor('carpet')),
                  events=(PlantChange(30.0, floor=floor('hard')),), fault=(30.0, 30.0)),
         Scenario('fault-payload', 'kobuki-eight with 5 kg put on at 20 s and taken off at 40 s',
-                 _eight, kob, kob0, lim, 60.0, (20.0, 60.0), start=eight0, plant='wheels', effects=KOBUKI,
+                 _eight, kob, kob0, lim, 60.0, (20.0, 60.0), start=eight0, plant='wheels',
+                 effects=KOBUKI,
                  events=(PlantChange(20.0, payload=PAYLOAD), PlantChange(40.0, payload=Payload())),
                  fault=(40.0, 40.0)),
     ]

@@ -436,7 +436,7 @@ class WheelPlant:
 
     def replace(self, **changes):
         """
-        Return a copy with some fields replaced (``dataclasses.replace``).
+        Return a copy with some fields changed.
 
         Returns
         -------
@@ -447,7 +447,7 @@ class WheelPlant:
         return replace(self, **changes)
 
     def scaled(self, pid_gains=1.0, friction=1.0):
-        """
+        Return the plant with its PID gains and friction multiplied (robustness family).
         Return the plant with its PID gains and its friction scaled (robustness family).
 
         Parameters
@@ -563,7 +563,7 @@ _EVENT_TYPES = (PlantChange, BatteryRamp, Obstacle, Lift)
 
 
 class _Config:
-    """The mechanics in force for one (payload, floor): constants of :meth:`WheelBase._mechanics`."""
+    """The mechanics in force for one payload and floor (constants of the substep)."""
 
     def __init__(self, plant, payload, flr):
         mo, gb, bo, geo = plant.motor, plant.gearbox, plant.body, plant.geometry
