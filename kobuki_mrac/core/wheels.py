@@ -447,8 +447,8 @@ class WheelPlant:
         return replace(self, **changes)
 
     def scaled(self, pid_gains=1.0, friction=1.0):
+        """
         Return the plant with its PID gains and friction multiplied (robustness family).
-        Return the plant with its PID gains and its friction scaled (robustness family).
 
         Parameters
         ----------
