@@ -26,6 +26,7 @@ import math
 import numpy as np
 import pytest
 
+from kobuki_mrac.app.simulation import simulate_supervised
 from kobuki_mrac.core.base import BaseEffects
 from kobuki_mrac.core.metrics import tracking_metrics
 from kobuki_mrac.core.model import KobukiLimits, theta_set
@@ -38,15 +39,24 @@ NOISE = BaseEffects(velocity_noise=(0.005, 0.01))
 
 
 @functools.lru_cache(maxsize=None)
-def _run(name, controller='mrac', perfect=False, noisy=False):
-    cfg = SimConfig(controller=controller, perfect_plant=perfect,
-                    effects=NOISE if noisy else None, seed=1 if noisy else 0)
-    return simulate(get_scenario(name), cfg)
+def _run(name, controller='mrac', perfect=False, noisy=False, plant=None, ideal=False):
+    effects = NOISE if noisy else (BaseEffects() if ideal else None)
+    cfg = SimConfig(controller=controller, perfect_plant=perfect, plant=plant,
+                    effects=effects, seed=1 if noisy else 0)
+    return simulate_supervised(get_scenario(name), cfg)
 
 
-def _rms(name, controller='mrac', perfect=False, window=None):
+def _rms(name, controller='mrac', perfect=False, window=None, plant=None, ideal=False):
+    """Return the odometry-tracking RMS (the true pose for the perfect plant) [m]."""
     sc = get_scenario(name)
-    return tracking_metrics(_run(name, controller, perfect), window or sc.window)['rms_position']
+    m = tracking_metrics(_run(name, controller, perfect, plant=plant, ideal=ideal),
+                         window or sc.window)
+    return m['rms_position'] if perfect else m['rms_position_odom']
+
+
+def _tv(tr, col, window):
+    k = _after(tr, *window)
+    return float(np.sum(np.abs(np.diff(tr[col][k]))) / (window[1] - window[0]))
 
 
 def _after(trace, t0, t1=math.inf):
@@ -105,33 +115,56 @@ def test_paper_disturbance_is_rejected():
     assert np.max(_circle_deviation(tr)[_after(tr, 20.0)]) < 0.02
 
 
-def test_kobuki_eight_mrac_near_the_floor():
+def test_kobuki_eight_wheel_plant_mrac_beats_kinematic_without_chatter():
     """
-    Check kobuki-eight on [20, 60] s: MRAC against the kinematic-only loop and the floor.
+    Check kobuki-eight on the wheel plant, every Kobuki effect on, [20, 60] s.
 
-    The floor is the same kinematic controller and period on a plant that follows the command
-    at once. Bounds: mrac <= 0.25 x kinematic and <= 2 x floor (measured: 1.37 mm, 43 mm, 1.37
-    mm). No command of the MRAC trace may leave KobukiLimits().
+    The plant is not the controller's model. Odometry-tracking RMS measured: MRAC 4.2 mm,
+    kinematic only 23.4 mm (0.18 x); asserted MRAC <= 0.35 x kinematic and <= 7 mm (a 2x
+    regression fails both). The MRAC's commands vary at most 3 x the kinematic-only command's
+    (measured 1.1 x in v, 1.5 x in w), stay inside KobukiLimits(), and the supervisor never
+    falls back.
     """
-    mrac, kin, floor = _rms('kobuki-eight'), _rms('kobuki-eight', 'kinematic'), \
-        _rms('kobuki-eight', 'kinematic', perfect=True)
-    assert mrac <= 0.25 * kin
-    assert mrac <= 2.0 * floor
-    tr = _run('kobuki-eight')
+    mrac, kin = _rms('kobuki-eight'), _rms('kobuki-eight', 'kinematic')
+    assert mrac <= 0.35 * kin
+    assert mrac <= 0.007
+    tr, trk = _run('kobuki-eight'), _run('kobuki-eight', 'kinematic')
+    w = get_scenario('kobuki-eight').window
+    for col in ('v_cmd', 'w_cmd'):
+        assert _tv(tr, col, w) <= 3.0 * _tv(trk, col, w)
     lim = KobukiLimits()
     assert all(lim.within(v, w) for v, w in zip(tr['v_cmd'], tr['w_cmd']))
     assert np.all(np.isfinite(tr.data))
+    assert tr.meta['supervisor']['n_fallbacks'] == 0
+
+
+def test_kobuki_eight_theta_plant_mrac_near_the_floor():
+    """
+    Check kobuki-eight on the theta plant (the controller's own model), every effect on.
+
+    The floor is the same kinematic controller and period on a plant that follows the command
+    at once (true pose). Measured: MRAC 1.40 mm odometry RMS, floor 1.37 mm, kinematic only
+    46.8 mm. Asserted MRAC <= 1.5 x floor (the bench target) and <= 0.06 x kinematic.
+    """
+    mrac = _rms('kobuki-eight', plant='theta')
+    floor = _rms('kobuki-eight', 'kinematic', perfect=True)
+    assert mrac <= 1.5 * floor
+    assert mrac <= 0.06 * _rms('kobuki-eight', 'kinematic', plant='theta')
 
 
 def test_kobuki_payload_mrac_beats_fixed_and_kinematic():
     """
-    Check kobuki-payload (5 kg put on at 20 s) on [25, 60] s.
+    Check kobuki-payload (5 kg put on at 20 s) on the wheel plant, [25, 60] s.
 
-    mrac <= 0.25 x kinematic and <= 0.5 x fixed (measured: 1.5 mm, 122 mm, 11.9 mm).
+    Measured odometry RMS: MRAC 4.2 mm, kinematic only 23.8 mm, fixed 30.7 mm (the nominal
+    prior is too slow for this base: the fixed law chatters). The issue's targets: MRAC
+    <= 0.5 x kinematic and <= 0.7 x fixed; asserted with the tighter 0.35 x kinematic (a 2x
+    regression fails) and <= 7 mm.
     """
     mrac = _rms('kobuki-payload')
-    assert mrac <= 0.25 * _rms('kobuki-payload', 'kinematic')
-    assert mrac <= 0.5 * _rms('kobuki-payload', 'fixed')
+    assert mrac <= 0.35 * _rms('kobuki-payload', 'kinematic')
+    assert mrac <= 0.7 * _rms('kobuki-payload', 'fixed')
+    assert mrac <= 0.007
 
 
 def _bounds():
@@ -158,6 +191,7 @@ def _bounds():
 def _check_bounded(tr):
     g, mg, m_max, l_max = _bounds()
     assert np.all(np.isfinite(tr.data))
+    assert np.all(np.isfinite(tr.data))
     th = np.array([tr[f'theta_hat_{i}'] for i in range(1, 7)])
     tol = 1e-9
     for tc, inv_gain, coupling in ((th[0], th[3], th[2]), (th[1], th[5], th[4])):
@@ -176,37 +210,42 @@ def _check_bounded(tr):
 
 def test_kobuki_circle_ten_minutes_bounded():
     """
-    Check the 10 min non-exciting circle: bounded estimates and parameters, RMS <= 1 cm.
+    Check the 10 min non-exciting circle on the wheel plant: bounded estimates and parameters.
 
-    Bounds from the defaults (see _bounds): theta_hat inside the RLS projection set; |m1|,
-    |m4| <= 413 + 2, |l1|, |l4| <= 408 + 2, |l2|, |l3| <= 0.5 max|w| + 1, |m2|, |m3| <= 1
-    (derived, loose; measured: all |theta_c| < 6). RMS position error on [20, 600] s <= 1 cm.
+    Bounds from the defaults (see _bounds): theta_hat inside the RLS projection set, theta_c
+    inside the set the projections imply. Odometry RMS on [20, 600] s measured 1.40 mm,
+    asserted <= 3 mm (the true pose drifts with the gyro bias: 0.34 m RMS over 10 minutes).
     """
     tr = _run('kobuki-circle')
     c = _check_bounded(tr)
-    assert np.max(np.abs(c)) < 10.0  # the loose bound is not what holds it (measured 5.5)
-    assert tracking_metrics(tr, (20.0, 600.0))['rms_position'] <= 0.01
+    assert np.max(np.abs(c)) < 10.0
+    assert tracking_metrics(tr, (20.0, 600.0))['rms_position_odom'] <= 0.003
 
 
 def test_kobuki_circle_with_measurement_noise_bounded():
     """
-    Check the same 10 min circle with 5 mm/s and 0.01 rad/s velocity noise (seed 1).
+    Check the same 10 min circle with 5 mm/s and 0.01 rad/s velocity noise only (seed 1).
 
-    Same bounds; no NaN anywhere. Tracking must still hold (RMS <= 1 cm; measured 0.55 mm).
+    Same bounds; no NaN anywhere; RMS <= 1 mm (measured 0.11 mm). On this noise-only base
+    (no delay, no encoders) the adaptive law chatters in v once engaged and the supervisor
+    latches the pass-through (3 fallbacks, measured): asserted, so that a change is seen.
     """
     tr = _run('kobuki-circle', noisy=True)
     _check_bounded(tr)
-    assert tracking_metrics(tr, (20.0, 600.0))['rms_position'] <= 0.01
+    assert tracking_metrics(tr, (20.0, 600.0))['rms_position_odom'] <= 0.001
+    assert tr.meta['supervisor']['n_fallbacks'] <= 3
 
 
 def test_rls_converges_under_excitation():
     """
-    Check that on kobuki-eight (exciting) the final estimate is the truth within 5 %.
+    Check that on kobuki-eight (exciting), theta plant, ideal sensing, the estimate converges.
 
-    theta1 and theta2 start 30 % high and 20 % low (scenario theta0).
+    theta1 and theta2 start 30 % high and 20 % low (scenario theta0); measured final errors
+    1.4 % and 0.04 %; asserted within 5 %. The delay search finds the plant's zero delay.
     """
     sc = get_scenario('kobuki-eight')
-    final = tracking_metrics(_run('kobuki-eight'), sc.window)['final_theta_hat']
+    final = tracking_metrics(_run('kobuki-eight', plant='theta', ideal=True),
+                             sc.window)['final_theta_hat']
     true = sc.theta_true.as_array()
     assert abs(sc.theta0.theta1 / sc.theta_true.theta1 - 1.0) > 0.2
     np.testing.assert_allclose(final[:2], true[:2], rtol=0.05)
@@ -256,7 +295,7 @@ def test_rls_error_dead_zone_keeps_an_hour_of_noisy_circle_on_track():
     """
     sc = get_scenario('kobuki-circle')
     cfg = SimConfig(effects=BaseEffects(velocity_noise=(0.01, 0.02)), seed=1, duration=3600.0,
-                    rls_gains=RlsGains(error_dead_zone=(0.03, 0.06)))
+                    rls_gains=RlsGains(error_dead_zone=(0.03, 0.06)), plant='theta')
     tr = simulate(sc, cfg)
     last = tracking_metrics(tr, (3000.0, 3600.0))['rms_position']
     assert last < 0.003

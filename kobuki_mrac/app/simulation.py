@@ -38,9 +38,12 @@ def simulate_supervised(scenario, config=None, supervisor=None):
     -------
     Trace
         As :func:`kobuki_mrac.core.sim.simulate`; ``meta['supervisor']`` holds the number of
-        fallbacks and the state changes.
+        fallbacks and the state changes. A scenario with ``supervised=False`` (the paper's)
+        runs without the supervisor.
 
     """
     cfg = config if config is not None else SimConfig()
+    if not scenario.supervised:
+        return simulate(scenario, cfg)
     sup = AdaptationSupervisor(supervisor, scenario.dt)
     return simulate(scenario, cfg, supervisor=sup)

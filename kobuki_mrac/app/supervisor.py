@@ -232,6 +232,7 @@ class AdaptationSupervisor:
         self._recover = p.recover_time
         self._recovered_at = -math.inf
         self._relapses = 0
+        self._fallback_theta = None
         self._fixed_failed = False
         self.latched = False
         self._good = deque(maxlen=64)                    # (t, theta) while clear
@@ -355,11 +356,16 @@ class AdaptationSupervisor:
                 if t - self._recovered_at < p.relapse_window:
                     self._recover = min(2.0 * self._recover, p.recover_time_max)
                     self._relapses += 1
-                    self.latched = self._relapses > p.max_relapses
+                    self.latched = self._relapses >= p.max_relapses
                 else:
                     self._relapses = 0
                 # the fixed law chattered before on this plant: straight to the pass-through
-                comp.fall_back(self._last_good(t), pass_through=self._fixed_failed)
+                # the estimate to fall back on (and to restart from): none recorded while the
+                # evidence was building up
+                while self._good and self._good[-1][0] > t - p.window:
+                    self._good.pop()
+                self._fallback_theta = self._last_good(t)
+                comp.fall_back(self._fallback_theta, pass_through=self._fixed_failed)
                 self.state = 'pass_through' if self._fixed_failed else 'fixed'
                 self.n_fallbacks += 1
                 self._clear_since = None
@@ -378,7 +384,7 @@ class AdaptationSupervisor:
                 if self._clear_since is None:
                     self._clear_since = t
                 if t - self._clear_since >= self._recover and not self.latched:
-                    comp.resume_adaptation(self._last_good(t))
+                    comp.resume_adaptation(self._fallback_theta)
                     self.state = 'adaptive'
                     self._recovered_at = t
                     changed = True

@@ -77,6 +77,9 @@ class Scenario:
     mrac_gains, rls_gains : MracGains, RlsGains or None
         The compensator's gains for this scenario (None: the robot defaults); the paper's
         scenarios use :data:`kobuki_mrac.core.mrac.PAPER_GAINS` and ``PAPER_RLS``.
+    supervised : bool
+        Run with the adaptation supervisor, as on the robot (the paper's scenarios reproduce
+        the paper's scheme: without it).
     start : tuple of float or None
         Start state ``[x, y, yaw, v, w]``; None: at rest on the reference's initial pose.
     dt : float
@@ -103,6 +106,7 @@ class Scenario:
     fault: tuple = None
     mrac_gains: MracGains = None
     rls_gains: RlsGains = None
+    supervised: bool = True
 
     def start_state(self):
         """
@@ -170,11 +174,11 @@ def _scenarios():
     out = [
         Scenario('paper-circle', 'Section 5: circle R = 2 m, v_r = 2 m/s, w_r = 1 rad/s, '
                  'Pioneer 3-DX plant, limits off', _paper_circle, p3dx, kob, unl, 40.0,
-                 (10.0, 40.0), mrac_gains=PAPER_GAINS, rls_gains=PAPER_RLS),
+                 (10.0, 40.0), mrac_gains=PAPER_GAINS, rls_gains=PAPER_RLS, supervised=False),
         Scenario('paper-disturbance', 'Section 5 second run: +0.5 on v_ref from 15 s, +0.5 on '
                  'w_ref from 10 s', _paper_circle, p3dx, kob, unl, 40.0, (20.0, 40.0),
                  disturbances=(StepDisturbance(15.0, dv=0.5), StepDisturbance(10.0, dw=0.5)),
-                 mrac_gains=PAPER_GAINS, rls_gains=PAPER_RLS),
+                 mrac_gains=PAPER_GAINS, rls_gains=PAPER_RLS, supervised=False),
         Scenario('kobuki-eight', 'Figure eight A = 0.75 m, T = 20 s (v_r <= 0.53 m/s), Kobuki '
                  'limits, 3 laps', _eight, kob, kob0, lim, 60.0, (20.0, 60.0),
                  start=eight0, plant='wheels', effects=KOBUKI),
