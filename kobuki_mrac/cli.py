@@ -184,12 +184,10 @@ def _sim_config(args):
         effects = BaseEffects.kobuki()
     elif getattr(args, 'effects', 'scenario') == 'none':
         effects = BaseEffects()
-    rls = None
-    if effects is not None and effects.command_delay:
-        from kobuki_mrac.core.rls import RlsGains
-        rls = RlsGains(delay_steps=effects.command_delay)
+    plant = getattr(args, 'plant', 'scenario')
     return SimConfig(controller=args.controller, kinematic=args.kinematic_controller,
-                     duration=args.duration, seed=args.seed, effects=effects, rls_gains=rls)
+                     duration=args.duration, seed=args.seed, effects=effects,
+                     plant=None if plant == 'scenario' else plant)
 
 
 def run_sim(scenario_name, config, out, plots=True, overwrite=False):
@@ -215,10 +213,10 @@ def run_sim(scenario_name, config, out, plots=True, overwrite=False):
         The metrics.
 
     """
+    from kobuki_mrac.app.simulation import simulate_supervised
     from kobuki_mrac.core.scenarios import get_scenario
-    from kobuki_mrac.core.sim import simulate
     sc = get_scenario(scenario_name)
-    trace = simulate(sc, config)
+    trace = simulate_supervised(sc, config)
     return write_results(trace, sc, out, plots, overwrite)
 
 
@@ -501,6 +499,9 @@ def build_parser():
     _add_sim_args(p)
     p.add_argument('--effects', choices=('scenario', 'none', 'kobuki'), default='scenario',
                    help='base effects: as the scenario says, none, or every Kobuki effect')
+    p.add_argument('--plant', choices=('scenario', 'wheels', 'theta'), default='scenario',
+                   help='simulated base: as the scenario says (the wheel plant on the Kobuki '
+                   'scenarios), wheels, or theta (the controller\'s own model)')
     p.add_argument('--out', required=True, help='output folder')
     p.add_argument('--no-plots', action='store_true', help='skip the figures')
     p.add_argument('--overwrite', action='store_true', help='replace a non-empty --out')
