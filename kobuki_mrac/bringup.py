@@ -32,13 +32,26 @@ Ctrl-C, the compensator publishes a zero command before the nodes go; a summary 
 real-time factor) is printed, and ``--out`` gets ``trace.csv``, ``metrics.json`` and the figures
 built from the topics, ``--record`` a rosbag2 bag (MCAP, metadata version 9, definitions
 stored) of every topic of the chain.
+
+Parameters. The nodes take explicit parameters only: the scenario, the flags and the wiring of
+the chain (lockstep, ``use_sim_time``) become the parameters of each node
+(:func:`parameters`). A ``--params-file`` beats those for every value it sets, except where the
+user also gave the flag for it (``--scenario`` for the scenario's values, ``--controller`` for
+``mode``, ``--kinematic-controller`` for ``controller``, ``--seed`` for ``seed``,
+``--lockstep`` for the lockstep wiring): rclpy's ``parameter_overrides`` would beat the file,
+so a value the file sets is simply not passed.
 """
 
 import argparse
 import os
 import time
 
-__all__ = ['main', 'demo', 'run', 'make_bag_tap', 'RECORDED_TOPICS']
+__all__ = ['main', 'demo', 'run', 'parameters', 'make_bag_tap', 'RECORDED_TOPICS',
+           'FLAG_DEFAULTS']
+
+#: the defaults of the flags that become node parameters (None in the parser: "not given")
+FLAG_DEFAULTS = {'scenario': 'kobuki-eight', 'controller': 'mrac',
+                 'kinematic_controller': 'tangent', 'seed': 0}
 
 #: topics written by ``--record``: name -> message type (``cmd_vel`` as the chain publishes it)
 RECORDED_TOPICS = {
@@ -116,17 +129,21 @@ def _parser():
     from kobuki_mrac.core.mrac import MODES
     from kobuki_mrac.core.sim import KINEMATIC_CONTROLLERS
     p = argparse.ArgumentParser(prog='kobuki_mrac bringup', description=__doc__.split('\n\n')[0])
-    p.add_argument('--scenario', default='kobuki-eight',
-                   help='scenario: trajectory, plant and defaults (default kobuki-eight)')
-    p.add_argument('--controller', choices=MODES, default='mrac')
-    p.add_argument('--kinematic-controller', choices=KINEMATIC_CONTROLLERS, default='tangent')
+    p.add_argument('--scenario', default=None,
+                   help='scenario: trajectory, plant, limits, start (default kobuki-eight)')
+    p.add_argument('--controller', choices=MODES, default=None,
+                   help='compensator mode (default mrac)')
+    p.add_argument('--kinematic-controller', choices=KINEMATIC_CONTROLLERS, default=None,
+                   help='kinematic law (default tangent)')
     p.add_argument('--lockstep', action='store_true',
                    help='the fake base owns /clock (deterministic, faster than real time)')
     p.add_argument('--duration', type=float, default=None,
                    help='run time [s] (default: the scenario duration)')
-    p.add_argument('--seed', type=int, default=0)
+    p.add_argument('--seed', type=int, default=None, help='noise seed of the fake base (0)')
     p.add_argument('--no-fake', action='store_true', help='no fake base: a real robot or sim')
-    p.add_argument('--params-file', default=None, help='ROS parameter file for the nodes')
+    p.add_argument('--params-file', default=None,
+                   help='ROS parameter file for the nodes: its values beat those of the '
+                   'scenario, a flag given beats the file')
     p.add_argument('--remap', action='append', default=[], metavar='FROM:=TO',
                    help='a ROS remapping for every node, e.g. cmd_vel:=commands/velocity')
     p.add_argument('--out', default=None, help='write trace.csv, metrics.json, figures here')
@@ -143,7 +160,15 @@ def _check_args(opts):
 
     from kobuki_mrac.cli import UserError
     from kobuki_mrac.core.scenarios import get_scenario
+    given = {k for k in FLAG_DEFAULTS if getattr(opts, k) is not None}
+    if opts.lockstep:
+        given.add('lockstep')
+    opts.given = given
+    for k, v in FLAG_DEFAULTS.items():
+        if getattr(opts, k) is None:
+            setattr(opts, k, v)
     sc = get_scenario(opts.scenario)
+    opts.file_data = None
     if opts.duration is not None and not (math.isfinite(opts.duration) and opts.duration > 0):
         raise UserError(f'--duration must be > 0, got {opts.duration}')
     if opts.lockstep and opts.no_fake:
@@ -159,6 +184,13 @@ def _check_args(opts):
                             f'{str(exc).splitlines()[0]}') from None
         if not isinstance(data, dict):
             raise UserError(f'{opts.params_file} must map node names to ros__parameters')
+        from kobuki_mrac.presets import file_parameters, NODE_NAMES
+        for name in NODE_NAMES:
+            try:
+                file_parameters(data, name)
+            except ValueError as exc:
+                raise UserError(f'{opts.params_file}: {exc}') from None
+        opts.file_data = data
     for r in opts.remap:
         if ':=' not in r:
             raise UserError(f'--remap takes FROM:=TO, got {r!r}')
@@ -188,28 +220,58 @@ def _ros_args(opts):
     return args if len(args) > 1 else None
 
 
-def _build_no_fake(opts, context):
-    from rclpy.parameter import Parameter
+#: the node parameters each flag sets (the scenario: every value it gives)
+_FLAG_KEYS = {
+    'controller': {'mrac_compensator': ('mode',)},
+    'kinematic_controller': {'kinematic_controller': ('controller',)},
+    'seed': {'fake_kobuki': ('seed',)},
+}
+#: wiring of the chain that bringup needs whatever a file says (it starts the base itself)
+_ALWAYS = {'fake_kobuki': ('lockstep_autostart',)}
 
-    from kobuki_mrac.nodes.chain import Chain, TraceRecorder
-    from kobuki_mrac.nodes.kinematic_controller import KinematicControllerNode
-    from kobuki_mrac.nodes.mrac_compensator import MracCompensatorNode
-    from kobuki_mrac.nodes.trajectory_generator import TrajectoryGenerator
 
-    def ov(d):
-        return [Parameter(k, value=v) for k, v in d.items()]
-    common = {'scenario': opts.scenario}
-    gen = TrajectoryGenerator(parameter_overrides=ov(common), context=context)
-    kin = KinematicControllerNode(parameter_overrides=ov(
-        {**common, 'controller': opts.kinematic_controller}), context=context)
-    comp = MracCompensatorNode(parameter_overrides=ov(
-        {**common, 'mode': opts.controller}), context=context)
-    # no ground truth on a robot: the recorder takes the pose from odom
-    rec = TraceRecorder(stamped=False, context=context,
-                        cli_args=['--ros-args', '-r', 'fake_kobuki/ground_truth:=odom'])
-    meta = {'scenario': opts.scenario, 'controller': opts.controller,
-            'kinematic': opts.kinematic_controller, 'lockstep': False, 'fake_base': False}
-    return Chain(gen, kin, comp, None, rec, context, meta)
+def parameters(opts, sc):
+    """
+    Return the parameters passed to each node: ours, less what the params file sets.
+
+    Parameters
+    ----------
+    opts : argparse.Namespace
+        Checked options (``given``: the flags the user gave; ``file_data``: the loaded file).
+    sc : Scenario
+        The scenario.
+
+    Returns
+    -------
+    dict
+        Node name -> ``{parameter: value}`` for ``parameter_overrides``: the scenario's values,
+        the flags and the chain's wiring, except the values the file sets for that node that
+        no flag given by the user claims (the file's are applied by rcl from
+        ``--params-file``).
+
+    """
+    from kobuki_mrac.nodes.chain import chain_parameters
+    from kobuki_mrac.presets import file_parameters, scenario_parameters
+    ours = chain_parameters(sc, opts.controller, opts.kinematic_controller, opts.seed,
+                            lockstep=opts.lockstep, stamped=opts.lockstep)
+    scenario_keys = scenario_parameters(sc, opts.controller, opts.kinematic_controller,
+                                        opts.seed)
+    out = {}
+    for node, values in ours.items():
+        in_file = file_parameters(opts.file_data, node) if opts.file_data else {}
+        claimed = set(_ALWAYS.get(node, ()))
+        for flag in opts.given:
+            if flag == 'scenario':
+                claimed |= set(scenario_keys[node])
+            elif flag == 'lockstep':
+                claimed |= set(values) - set(scenario_keys[node])
+            else:
+                claimed |= set(_FLAG_KEYS[flag].get(node, ()))
+        for flag, keys in _FLAG_KEYS.items():
+            if flag not in opts.given:
+                claimed -= set(keys.get(node, ()))
+        out[node] = {k: v for k, v in values.items() if k not in in_file or k in claimed}
+    return out
 
 
 def run(opts):
@@ -253,19 +315,17 @@ def run(opts):
     interrupted = False
     trace = None
     try:
-        if opts.no_fake:
-            chain = _build_no_fake(opts, context)
-        else:
-            chain = build_chain(opts.scenario, opts.controller, opts.kinematic_controller,
-                                opts.seed, lockstep=opts.lockstep, stamped=opts.lockstep,
-                                context=context)
+        chain = build_chain(sc, opts.controller, opts.kinematic_controller, opts.seed,
+                            lockstep=opts.lockstep, context=context,
+                            parameters=parameters(opts, sc), fake=not opts.no_fake)
+        chain.meta['fake_base'] = not opts.no_fake
         if opts.record:
             from kobuki_mrac.bag.writer import BagRecorder
             recorder = BagRecorder(opts.record).start()
             from rclpy.parameter import Parameter
-            tap = make_bag_tap(recorder, stamped=opts.lockstep, context=context,
-                               parameter_overrides=[Parameter('use_sim_time',
-                                                              value=bool(opts.lockstep))])
+            sim_time = chain.generator.get_parameter('use_sim_time').value
+            tap = make_bag_tap(recorder, stamped=chain.meta['stamped'], context=context,
+                               parameter_overrides=[Parameter('use_sim_time', value=sim_time)])
         executor = make_executor(context)
         t0 = time.monotonic()
         try:
@@ -286,7 +346,7 @@ def run(opts):
         wall = time.monotonic() - t0
         if trace is None:
             meta = dict(chain.meta, duration=duration, wall_time=wall, real_time_factor=1.0)
-            trace = chain.recorder.trace(meta, 0.02)
+            trace = chain.recorder.trace(meta, chain.compensator.config.dt)
         if tap is not None:
             # the last messages still queued for the tap
             for _ in range(20):

@@ -56,18 +56,20 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
 
+from kobuki_mrac.core.scenarios import get_scenario
 from kobuki_mrac.core.sim import Trace, TRACE_COLUMNS
 from kobuki_mrac.nodes import sync
 from kobuki_mrac.nodes.convert import odometry_sample, stamp_to_ns, twist_values
 from kobuki_mrac.nodes.fake_kobuki import FakeKobuki
 from kobuki_mrac.nodes.kinematic_controller import KinematicControllerNode
 from kobuki_mrac.nodes.mrac_compensator import MracCompensatorNode
-from kobuki_mrac.nodes.params import DEFAULT_SCENARIO
+from kobuki_mrac.nodes.params import STAMPED_SPEC_NAME
 from kobuki_mrac.nodes.runner import make_executor
 from kobuki_mrac.nodes.trajectory_generator import TrajectoryGenerator
+from kobuki_mrac.presets import DEFAULT_SCENARIO, scenario_parameters
 
-__all__ = ['Chain', 'TraceRecorder', 'build_chain', 'wait_connected', 'run_chain',
-           'make_executor', 'NODE_KEYS']
+__all__ = ['Chain', 'TraceRecorder', 'build_chain', 'chain_parameters', 'wait_connected',
+           'run_chain', 'make_executor', 'NODE_KEYS']
 
 NODE_KEYS = ('trajectory_generator', 'kinematic_controller', 'mrac_compensator', 'fake_kobuki')
 _IGNORED_TOPICS = ('/rosout', '/parameter_events')
@@ -235,16 +237,48 @@ def _parameters(values):
     return [Parameter(k, value=v) for k, v in values.items()]
 
 
+def chain_parameters(scenario=DEFAULT_SCENARIO, controller='mrac', kinematic='tangent', seed=0,
+                     lockstep=True, stamped=True, namespace=''):
+    """
+    Return the explicit parameters of the four nodes that run a scenario as a chain.
+
+    The scenario's parameters (:func:`kobuki_mrac.presets.scenario_parameters`) and the wiring
+    of the chain: ``use_sim_time`` and the base's ``lockstep``, the command type, and in
+    lockstep reliable odometry subscriptions (a QoS override: a lost message would cost a
+    lockstep timeout).
+
+    Returns
+    -------
+    dict
+        Node key (:data:`NODE_KEYS`) -> ``{parameter: value}``.
+
+    """
+    sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
+    per_node = scenario_parameters(sc, controller, kinematic, seed)
+    ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
+    reliable_odom = {f'qos_overrides.{ns}/odom.subscription.reliability': 'reliable'}
+    for key in NODE_KEYS[:3]:
+        per_node[key]['use_sim_time'] = bool(lockstep)
+    for key in ('kinematic_controller', 'mrac_compensator'):
+        if lockstep:
+            per_node[key].update(reliable_odom)
+    for key in ('mrac_compensator', 'fake_kobuki'):
+        per_node[key][STAMPED_SPEC_NAME] = bool(stamped)
+    per_node['fake_kobuki'].update({'lockstep': bool(lockstep), 'lockstep_autostart': False})
+    return per_node
+
+
 def build_chain(scenario=DEFAULT_SCENARIO, controller='mrac', kinematic='tangent', seed=0,
                 lockstep=True, stamped=True, record=True, context=None, namespace='',
-                overrides=None):
+                overrides=None, parameters=None, fake=True):
     """
-    Build the four nodes (and a recorder) in this process.
+    Build the four nodes (or three, without the fake base) and a recorder in this process.
 
     Parameters
     ----------
-    scenario : str
-        Scenario name (core.scenarios), the ``scenario`` parameter of every node.
+    scenario : str or Scenario
+        Scenario (core.scenarios), turned into explicit parameters of every node by
+        :func:`chain_parameters`.
     controller : str
         Compensator ``mode``: ``mrac``, ``fixed`` or ``kinematic``.
     kinematic : str
@@ -262,8 +296,14 @@ def build_chain(scenario=DEFAULT_SCENARIO, controller='mrac', kinematic='tangent
     namespace : str
         Namespace of all nodes.
     overrides : dict, optional
-        Extra parameters per node, keyed by :data:`NODE_KEYS`: ``{'fake_kobuki': {'theta_set':
-        'pioneer3dx'}}``; the trajectory generator's ``start_delay`` defaults to 0 here.
+        Extra parameters per node, keyed by :data:`NODE_KEYS`: ``{'fake_kobuki': {'seed': 4}}``;
+        they beat those of the scenario (the trajectory generator's ``start_delay`` is 0
+        there).
+    parameters : dict, optional
+        The parameters per node instead of :func:`chain_parameters` (``bringup`` passes them
+        without the values a parameter file sets).
+    fake : bool
+        Build the fake base (else a real robot's ``odom`` stands in for the ground truth).
 
     Returns
     -------
@@ -275,14 +315,10 @@ def build_chain(scenario=DEFAULT_SCENARIO, controller='mrac', kinematic='tangent
     unknown = set(overrides) - set(NODE_KEYS)
     if unknown:
         raise ValueError(f'unknown node keys {sorted(unknown)}; known: {", ".join(NODE_KEYS)}')
-    common = {'scenario': scenario, 'use_sim_time': bool(lockstep)}
-    per_node = {
-        'trajectory_generator': {**common, 'start_delay': 0.0},
-        'kinematic_controller': {**common, 'controller': kinematic},
-        'mrac_compensator': {**common, 'mode': controller, 'use_stamped': bool(stamped)},
-        'fake_kobuki': {'scenario': scenario, 'seed': int(seed), 'lockstep': bool(lockstep),
-                        'use_stamped': bool(stamped), 'lockstep_autostart': False},
-    }
+    if parameters is None:
+        parameters = chain_parameters(scenario, controller, kinematic, seed, lockstep, stamped,
+                                      namespace)
+    per_node = {key: dict(parameters.get(key, {})) for key in NODE_KEYS}
     for key, extra in overrides.items():
         per_node[key].update(extra)
     kw = {'context': context, 'namespace': namespace}
@@ -292,16 +328,24 @@ def build_chain(scenario=DEFAULT_SCENARIO, controller='mrac', kinematic='tangent
                          ('kinematic_controller', KinematicControllerNode),
                          ('mrac_compensator', MracCompensatorNode),
                          ('fake_kobuki', FakeKobuki)):
+            if key == 'fake_kobuki' and not fake:
+                made.append(None)
+                continue
             made.append(cls(parameter_overrides=_parameters(per_node[key]), **kw))
+        # what is in force (a parameter file may have set it): the recorder follows
+        stamped = made[2].get_parameter(STAMPED_SPEC_NAME).value
         rec = None
         if record:
+            rec_args = None if fake else ['--ros-args', '-r', 'fake_kobuki/ground_truth:=odom']
             rec = TraceRecorder(stamped=stamped, parameter_overrides=_parameters(
-                {'use_sim_time': bool(lockstep)}), **kw)
+                {'use_sim_time': made[0].get_parameter('use_sim_time').value}),
+                cli_args=rec_args, **kw)
     except BaseException:
         for n in made:
-            n.destroy_node()
+            if n is not None:
+                n.destroy_node()
         raise
-    meta = {'scenario': scenario, 'controller': controller, 'kinematic': kinematic,
+    meta = {'scenario': getattr(scenario, 'name', scenario), 'controller': controller, 'kinematic': kinematic,
             'seed': int(seed), 'lockstep': bool(lockstep), 'stamped': bool(stamped),
             'overrides': overrides}
     return Chain(*made, rec, context, meta)

@@ -17,7 +17,7 @@
 
 Topics (relative names):
 
-- subscribes ``cmd_vel`` (geometry_msgs/Twist; TwistStamped with ``use_stamped``);
+- subscribes ``cmd_vel`` (geometry_msgs/Twist; TwistStamped with ``enable_stamped_cmd_vel``);
 - publishes ``odom`` (nav_msgs/Odometry, ``odom_frame`` -> ``base_frame``, with kobuki_node's
   pose covariances) every ``control_period`` (50 Hz), ``joint_states`` (sensor_msgs/JointState:
   ``wheel_left_joint``, ``wheel_right_joint`` positions [rad] and velocities [rad/s]), the true
@@ -40,12 +40,19 @@ Lockstep mode (``lockstep``): the node owns the simulated time and publishes ``/
 ``t_k``; wait for the answer; hand it to the base as the command at ``t_k``; advance the base by
 one period; repeat. The answer is the first ``cmd_vel`` received after ``odom`` k with Twist
 (the chain sends exactly one command per odometry), or the TwistStamped whose stamp is ``t_k``
-with ``use_stamped`` (robust to stray or late messages). Without an answer within
+with ``enable_stamped_cmd_vel`` (robust to stray or late messages). Without an answer within
 ``lockstep_timeout`` (wall clock) the base steps anyway with what it is executing; each timeout
 is counted (diagnostics, throttled warning) and makes that run non-deterministic. The first step
 waits until ``lockstep_subscribers`` subscribers see ``odom`` and ``cmd_vel`` has a publisher
 (``lockstep_autostart``), or until :meth:`FakeKobuki.start` is called (the chain does that once
-every connection in the process is matched). Simulated time starts at 0.
+every connection in the process is matched). Simulated time starts at :data:`LOCKSTEP_START`
+(1 s, so that the first odometry carries a valid, non-zero stamp); the base's own time (the
+plant change and disturbance times) counts from there.
+
+Free running on ``use_sim_time``, the base waits for the clock to be set (a non-zero ROS time)
+before its first odometry, for the same reason.
+
+The plant is built in one place, :func:`make_base`.
 """
 
 import math
@@ -68,7 +75,7 @@ from kobuki_mrac.nodes.convert import (all_finite, diagnostic_array, joint_state
                                        UNUSED_COVARIANCE)
 from kobuki_mrac.nodes.runner import Counters, run
 
-__all__ = ['FakeKobuki', 'main', 'MAX_COMMAND']
+__all__ = ['FakeKobuki', 'main', 'make_base', 'MAX_COMMAND', 'LOCKSTEP_START']
 
 #: largest |v| [m/s] or |w| [rad/s] taken from cmd_vel (the int16 mm/s speed of the driver's
 #: protocol ends at 32.767 m/s)
@@ -78,6 +85,29 @@ _THROTTLE = 2.0
 _JUMP_NS = 1_000_000_000
 #: wall-clock period of the lockstep supervisor timer [s]
 _LOCKSTEP_POLL = 0.005
+#: ROS time of the first lockstep step [ns]: a zero stamp means "no stamp" to ROS tools
+LOCKSTEP_START = 1_000_000_000
+
+
+def make_base(cfg):
+    """
+    Build the simulated plant of a fake base configuration (the one place that does).
+
+    Parameters
+    ----------
+    cfg : kobuki_mrac.nodes.params.FakeConfig
+        Plant, limits, effects, schedule, disturbances, seed and start pose.
+
+    Returns
+    -------
+    kobuki_mrac.core.base.KobukiBase
+        The base, reset at rest on the start pose.
+
+    """
+    base = KobukiBase(cfg.theta, cfg.limits, cfg.effects, cfg.schedule, cfg.disturbances,
+                      seed=cfg.seed)
+    base.reset(tuple(cfg.start) + (0.0, 0.0))
+    return base
 
 
 class FakeKobuki(Node):
@@ -96,36 +126,30 @@ class FakeKobuki(Node):
         super().__init__(**kwargs)
         self.counters = Counters()
         self._params = params.ParameterSet(self, self._check, self._apply)
-        sc = self._params.declare([params.scenario_spec(), params.theta_set_spec(),
-                                   params.effects_preset_spec(), params.limits_preset_spec()])
-        self._scenario = params.resolve_scenario(sc['scenario'])
-        self._params.declare(params.fake_specs(self._scenario, sc['theta_set'], sc['effects'],
-                                               sc['limits']))
+        self._params.declare(params.fake_specs())
         self._params.activate()
         v = self._params.values
-        cfg = self.config = params.build_fake(v, self._scenario)
-        self.base = KobukiBase(cfg.theta, cfg.limits, cfg.effects, cfg.schedule,
-                               cfg.disturbances, seed=cfg.seed)
-        self.base.reset(tuple(cfg.start) + (0.0, 0.0))
+        cfg = self.config = params.build_fake(v)
+        self.base = make_base(cfg)
         self.dt = cfg.dt
         self._period_ns = sec_to_ns(cfg.dt)
         self.k = 0
         self.lockstep = v['lockstep']
-        self._stamped = v['use_stamped']
+        self._stamped = v[params.STAMPED_SPEC_NAME]
         self._frames = (v['odom_frame'], v['base_frame'])
         self._joints = (v['wheel_left_joint_name'], v['wheel_right_joint_name'])
         self.last_command = None
 
-        self._odom_pub = self.create_publisher(Odometry, 'odom', qos.qos_for(qos.ODOMETRY))
-        self._gt_pub = self.create_publisher(Odometry, 'fake_kobuki/ground_truth',
-                                             qos.qos_for(qos.ODOMETRY))
-        self._joint_pub = self.create_publisher(JointState, 'joint_states',
-                                                qos.qos_for(qos.JOINT_STATES))
-        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics',
-                                               qos.qos_for(qos.DIAGNOSTICS))
-        self._cmd_sub = self.create_subscription(TwistStamped if self._stamped else Twist,
-                                                 'cmd_vel', self._on_cmd,
-                                                 qos.qos_for(qos.COMMAND))
+        self._odom_pub = qos.publisher(self, Odometry, 'odom', qos.ODOMETRY)
+        self._gt_pub = qos.publisher(self, Odometry, 'fake_kobuki/ground_truth',
+                                     qos.ODOMETRY)
+        self._joint_pub = qos.publisher(self, JointState, 'joint_states',
+                                        qos.JOINT_STATES)
+        self._diag_pub = qos.publisher(self, DiagnosticArray, '/diagnostics',
+                                       qos.DIAGNOSTICS)
+        self._cmd_sub = qos.subscription(self, TwistStamped if self._stamped else Twist,
+                                         'cmd_vel', self._on_cmd,
+                                         qos.COMMAND)
         # lockstep state
         self.started = False
         self.finished = False
@@ -135,15 +159,16 @@ class FakeKobuki(Node):
         self._wall_start = None
         self._wall_stop = None
         if self.lockstep:
-            self._clock_pub = self.create_publisher(ClockMsg, '/clock', qos.qos_for(qos.CLOCK))
-            self._t0_ns = 0
+            self._clock_pub = qos.publisher(self, ClockMsg, '/clock', qos.CLOCK)
+            self._t0_ns = LOCKSTEP_START
             self.create_timer(_LOCKSTEP_POLL, self._on_lockstep_poll,
                               clock=Clock(clock_type=ClockType.STEADY_TIME))
             self.create_timer(1.0, self._publish_diagnostics,
                               clock=Clock(clock_type=ClockType.STEADY_TIME))
         else:
-            self._t0_ns = self.get_clock().now().nanoseconds
-            self._publish_step()
+            self._t0_ns = self.get_clock().now().nanoseconds or None  # 0: clock not set yet
+            if self._t0_ns is not None:
+                self._publish_step()
             self.create_timer(cfg.dt, self._on_tick)
             self.create_timer(1.0, self._publish_diagnostics)
         self.get_logger().info(
@@ -153,10 +178,10 @@ class FakeKobuki(Node):
     # ------------------------------------------------------------------ parameters
 
     def _check(self, values):
-        params.build_fake(values, self._scenario)
+        params.build_fake(values)
 
     def _apply(self, names):
-        cfg = self.config = params.build_fake(self._params.values, self._scenario)
+        cfg = self.config = params.build_fake(self._params.values)
         self.base.theta = cfg.theta
         self.base.effects = cfg.effects
         self.get_logger().info(f'parameters changed: {", ".join(sorted(names))}')
@@ -166,7 +191,7 @@ class FakeKobuki(Node):
     @property
     def stamp_ns(self):
         """Return the stamp of the current step [ns]."""
-        return self._t0_ns + self.k * self._period_ns
+        return (self._t0_ns or 0) + self.k * self._period_ns
 
     @property
     def sim_time(self):
@@ -211,6 +236,12 @@ class FakeKobuki(Node):
 
     def _on_tick(self):
         now = self.get_clock().now().nanoseconds
+        if self._t0_ns is None:
+            if now == 0:
+                return  # use_sim_time and no /clock yet: no stamp to give the odometry
+            self._t0_ns = now
+            self._publish_step()
+            return
         target = (now - self._t0_ns) // self._period_ns
         if target < self.k - 1 or target - self.k > _JUMP_NS // self._period_ns:
             self.get_logger().info(f'clock jumped to {ns_to_sec(now):.3f} s: grid re-anchored')
@@ -306,6 +337,8 @@ class FakeKobuki(Node):
                 self.counters.bump('commands_unexpected')
             return
         now = self.get_clock().now().nanoseconds
+        if self._t0_ns is None:
+            return  # not started: the clock is not set
         self.base.command(max(ns_to_sec(now - self._t0_ns), self.base.t), v, w)
 
     # ------------------------------------------------------------------ diagnostics

@@ -93,11 +93,9 @@ class KinematicControllerNode(Node):
         super().__init__(**kwargs)
         self.counters = Counters()
         self._params = params.ParameterSet(self, self._check, self._apply)
-        sc = self._params.declare([params.scenario_spec(), params.limits_preset_spec()])
-        self._scenario = params.resolve_scenario(sc['scenario'])
-        self._params.declare(params.kinematic_specs(self._scenario, sc['limits']))
+        self._params.declare(params.kinematic_specs())
         self._params.activate()
-        self.config = params.build_kinematic(self._params.values, self._scenario)
+        self.config = params.build_kinematic(self._params.values)
         cfg = self.config
         if cfg.kind == 'dfl':
             self.controller = DflController(cfg.dfl_gains, cfg.limits, cfg.dt,
@@ -114,16 +112,18 @@ class KinematicControllerNode(Node):
         self._ref_guard = guard.ReferenceGuard()
         self._log = Throttle(self, self.counters, _THROTTLE)
         self._rejected_since_diag = {}
+        self._rate = sync.RateCheck(sec_to_ns(cfg.dt))
+        self._rate_warned = False
 
-        self._cmd_pub = self.create_publisher(TwistStamped, 'kinematic/cmd_vel',
-                                              qos.qos_for(qos.COMMAND))
-        self._err_pub = self.create_publisher(Vector3Stamped, 'kinematic/tracking_error',
-                                              qos.qos_for(qos.STATE))
-        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics',
-                                               qos.qos_for(qos.DIAGNOSTICS))
-        self.create_subscription(Odometry, 'trajectory/reference', self._on_reference,
-                                 qos.qos_for(qos.REFERENCE))
-        self.create_subscription(Odometry, 'odom', self._on_odom, qos.qos_for(qos.ODOMETRY))
+        self._cmd_pub = qos.publisher(self, TwistStamped, 'kinematic/cmd_vel',
+                                      qos.COMMAND)
+        self._err_pub = qos.publisher(self, Vector3Stamped, 'kinematic/tracking_error',
+                                      qos.STATE)
+        self._diag_pub = qos.publisher(self, DiagnosticArray, '/diagnostics',
+                                       qos.DIAGNOSTICS)
+        qos.subscription(self, Odometry, 'trajectory/reference', self._on_reference,
+                         qos.REFERENCE)
+        qos.subscription(self, Odometry, 'odom', self._on_odom, qos.ODOMETRY_IN)
         self.create_timer(1.0, self._on_watchdog)
         self.get_logger().info(f'{cfg.kind} controller, limits v <= {cfg.limits.v_max} m/s, '
                                f'w <= {cfg.limits.w_max} rad/s')
@@ -131,10 +131,10 @@ class KinematicControllerNode(Node):
     # ------------------------------------------------------------------ parameters
 
     def _check(self, values):
-        params.build_kinematic(values, self._scenario)
+        params.build_kinematic(values)
 
     def _apply(self, names):
-        self.config = params.build_kinematic(self._params.values, self._scenario)
+        self.config = params.build_kinematic(self._params.values)
         if self.config.kind == 'dfl':
             self.controller.gains = self.config.dfl_gains
         else:
@@ -145,6 +145,14 @@ class KinematicControllerNode(Node):
 
     def _now_ns(self):
         return self.get_clock().now().nanoseconds
+
+    def _check_rate(self, stamp_ns):
+        """Say once (and in /diagnostics) when odom disagrees with ``control_period``."""
+        self._rate.add(stamp_ns)
+        if self._rate.disagrees and not self._rate_warned:
+            self._rate_warned = True
+            self.counters.bump('log_warnings')
+            self.get_logger().warning(self._rate.describe())
 
     def _reject(self, topic, verdict):
         key = f'{topic}_rejected'
@@ -183,6 +191,7 @@ class KinematicControllerNode(Node):
             self._reject('odom', verdict)
             return
         o = OdomSample(f.stamp_ns, f.x, f.y, f.yaw, f.v, f.w)
+        self._check_rate(f.stamp_ns)
         self.counters.bump('odom')
         self._last_odom_rx = now
         if verdict.jump or verdict.restart:
@@ -249,6 +258,8 @@ class KinematicControllerNode(Node):
             problems.append('rejected ' + ', '.join(
                 f'{n} {k}' for k, n in sorted(self._rejected_since_diag.items())))
             self._rejected_since_diag = {}
+        if self._rate.disagrees:
+            problems.append(self._rate.describe())
         level = DiagnosticStatus.WARN if problems else DiagnosticStatus.OK
         out = self.last_output
         values = {'controller': self.config.kind, **self.counters}

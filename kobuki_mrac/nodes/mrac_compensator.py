@@ -19,8 +19,9 @@ Topics (relative names):
 
 - subscribes ``kinematic/cmd_vel`` (geometry_msgs/TwistStamped ``u_c``, stamped with the odometry
   it answers) and ``odom`` (nav_msgs/Odometry);
-- publishes ``cmd_vel`` (geometry_msgs/Twist; TwistStamped with ``use_stamped``, stamped like
-  ``u_c``), once per ``u_c`` message;
+- publishes ``cmd_vel`` (geometry_msgs/Twist; TwistStamped with ``enable_stamped_cmd_vel``,
+  stamped like ``u_c``, every command, zeros included, in ``frame_id``), once per ``u_c``
+  message;
 - publishes, once per ``u_c`` and in the same order (pair them by order, or by the stamp of
   ``mrac/reference_model``): ``mrac/reference_model`` (geometry_msgs/TwistStamped: ``v_m, w_m``),
   ``mrac/theta_hat`` (std_msgs/Float64MultiArray, 6 values, layout label
@@ -96,15 +97,13 @@ class MracCompensatorNode(Node):
         super().__init__(**kwargs)
         self.counters = Counters()
         self._params = params.ParameterSet(self, self._check, self._apply)
-        sc = self._params.declare([params.scenario_spec(), params.theta0_set_spec(),
-                                   params.limits_preset_spec()])
-        self._scenario = params.resolve_scenario(sc['scenario'])
-        self._params.declare(params.mrac_specs(self._scenario, sc['theta0_set'], sc['limits']))
+        self._params.declare(params.mrac_specs())
         self._params.activate()
-        cfg = self.config = params.build_mrac(self._params.values, self._scenario)
+        cfg = self.config = params.build_mrac(self._params.values)
         self.compensator = MracCompensator(cfg.theta0, cfg.mode, cfg.gains, cfg.rls, cfg.limits,
                                            cfg.dt)
-        self._stamped = self._params.values['use_stamped']
+        self._stamped = self._params.values[params.STAMPED_SPEC_NAME]
+        self._frame = self._params.values['frame_id']
         self._odom = sync.StampedBuffer(capacity=100)
         self._pending = None  # (stamp_ns, frame, (v_c, w_c)) waiting for its odometry
         self._last_uc_rx = None
@@ -120,22 +119,24 @@ class MracCompensatorNode(Node):
         self._log = Throttle(self, self.counters, _THROTTLE)
         self._rejected_since_diag = {}
         self._rejected_odom = None  # stamp of the last rejected odometry
+        self._rate = sync.RateCheck(sec_to_ns(cfg.dt))
+        self._rate_warned = False
 
-        self._cmd_pub = self.create_publisher(TwistStamped if self._stamped else Twist,
-                                              'cmd_vel', qos.qos_for(qos.COMMAND))
-        self._model_pub = self.create_publisher(TwistStamped, 'mrac/reference_model',
-                                                qos.qos_for(qos.STATE))
-        self._theta_pub = self.create_publisher(Float64MultiArray, 'mrac/theta_hat',
-                                                qos.qos_for(qos.STATE))
-        self._theta_c_pub = self.create_publisher(Float64MultiArray, 'mrac/theta_c',
-                                                  qos.qos_for(qos.STATE))
-        self._status_pub = self.create_publisher(Float64MultiArray, 'mrac/status',
-                                                 qos.qos_for(qos.STATE))
-        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics',
-                                               qos.qos_for(qos.DIAGNOSTICS))
-        self.create_subscription(Odometry, 'odom', self._on_odom, qos.qos_for(qos.ODOMETRY))
-        self.create_subscription(TwistStamped, 'kinematic/cmd_vel', self._on_command,
-                                 qos.qos_for(qos.COMMAND))
+        self._cmd_pub = qos.publisher(self, TwistStamped if self._stamped else Twist,
+                                      'cmd_vel', qos.COMMAND)
+        self._model_pub = qos.publisher(self, TwistStamped, 'mrac/reference_model',
+                                        qos.STATE)
+        self._theta_pub = qos.publisher(self, Float64MultiArray, 'mrac/theta_hat',
+                                        qos.STATE)
+        self._theta_c_pub = qos.publisher(self, Float64MultiArray, 'mrac/theta_c',
+                                          qos.STATE)
+        self._status_pub = qos.publisher(self, Float64MultiArray, 'mrac/status',
+                                         qos.STATE)
+        self._diag_pub = qos.publisher(self, DiagnosticArray, '/diagnostics',
+                                       qos.DIAGNOSTICS)
+        qos.subscription(self, Odometry, 'odom', self._on_odom, qos.ODOMETRY_IN)
+        qos.subscription(self, TwistStamped, 'kinematic/cmd_vel', self._on_command,
+                         qos.COMMAND)
         self.create_service(Trigger, 'mrac/reset', self._on_reset)
         self._watchdog = self.create_timer(cfg.input_timeout / 4.0, self._on_watchdog)
         # zero commands at the control rate while the inputs are stale (cancelled otherwise)
@@ -149,11 +150,11 @@ class MracCompensatorNode(Node):
     # ------------------------------------------------------------------ parameters
 
     def _check(self, values):
-        params.build_mrac(values, self._scenario)
+        params.build_mrac(values)
 
     def _apply(self, names):
         old = self.config
-        cfg = self.config = params.build_mrac(self._params.values, self._scenario)
+        cfg = self.config = params.build_mrac(self._params.values)
         comp = self.compensator
         if cfg.gains != old.gains:
             comp.set_gains(cfg.gains)
@@ -174,6 +175,14 @@ class MracCompensatorNode(Node):
 
     def _now_ns(self):
         return self.get_clock().now().nanoseconds
+
+    def _check_rate(self, stamp_ns):
+        """Say once (and in /diagnostics) when odom disagrees with ``control_period``."""
+        self._rate.add(stamp_ns)
+        if self._rate.disagrees and not self._rate_warned:
+            self._rate_warned = True
+            self.counters.bump('log_warnings')
+            self.get_logger().warning(self._rate.describe())
 
     def _measured(self):
         newest = self._odom.newest()
@@ -225,6 +234,7 @@ class MracCompensatorNode(Node):
             self.counters.bump('odom_jumps')
             self._suspect(now, 'odometry jump confirmed')
         self._odom.add(f.stamp_ns, (f.v, f.w))
+        self._check_rate(f.stamp_ns)
         self.counters.bump('odom')
         self._last_odom_rx = now
         if self._pending is not None and self._odom.newest_stamp >= self._pending[0]:
@@ -323,8 +333,8 @@ class MracCompensatorNode(Node):
                             'limits: zero sent')
             v, w = 0.0, 0.0
             self._needs_resume = True
-        if self._stamped:
-            self._cmd_pub.publish(twist_stamped_message(stamp, frame, v, w))
+        if self._stamped:  # one frame for every command, zeros included
+            self._cmd_pub.publish(twist_stamped_message(stamp, self._frame, v, w))
         else:
             self._cmd_pub.publish(twist_message(v, w))
         self.counters.bump('commands')
@@ -397,6 +407,9 @@ class MracCompensatorNode(Node):
             message += '; rejected ' + ', '.join(
                 f'{n} {k}' for k, n in sorted(self._rejected_since_diag.items()))
             self._rejected_since_diag = {}
+        if self._rate.disagrees:
+            level = DiagnosticStatus.WARN
+            message += '; ' + self._rate.describe()
         if self._stale_since is not None:
             level, message = DiagnosticStatus.WARN, 'inputs stale: zero command, base stopped'
         self._n_adapting = self._n_updates = 0

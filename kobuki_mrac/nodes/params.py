@@ -18,9 +18,14 @@ Parameters of the nodes: declaration, validation and the map to the core's confi
 Kept apart from the nodes (as Nav2's Regulated Pure Pursuit keeps its parameter handler) so
 that each node only says what to do with a validated configuration. The pattern:
 
-1. A node declares its structural parameters first (``scenario``), then the others, whose
-   defaults may follow from the scenario (``theta``, ``limits``, the trajectory shape). Overrides
-   from the command line or a YAML file replace those defaults as usual.
+1. A node declares explicit parameters only, grouped by namespace (``tangent.*``, ``dfl.*``,
+   ``mrac.*``, ``rls.*``, ``input.*``, ``limits.*``); their defaults come from the core's
+   dataclasses (one source of truth) and are safe on a real TurtleBot2 (the Kobuki limits, the
+   nominal Kobuki model, one lap after 5 s). There is no scenario on a node: the tools turn a
+   scenario into these parameters (:func:`kobuki_mrac.presets.scenario_parameters`) and each
+   preset is a YAML file under ``config/`` that states every value in force. Only the trajectory
+   generator has a structural parameter declared first: ``trajectory`` (the type), which
+   decides which shape parameters (``<type>.*``) exist.
 2. :class:`ParameterSet` registers ``add_on_set_parameters_callback`` (validation: the proposed
    values, merged with the current ones, must build a valid core configuration; otherwise the
    whole batch is rejected with the core's reason and nothing changes) and
@@ -36,12 +41,11 @@ array checked element-wise and by the core), or is read-only (test_hardening_par
 them all).
 
 ROS parameters cannot hold ``None`` or an empty typed array, so optional values use sentinels:
-``b_m = [0, 0]`` means ``b_m = a_m``; a negative time turns a ``theta_change`` or a
-``disturbance`` off; ``command_timeout = 0`` means none.
+``mrac.b_m = [0, 0]`` means ``b_m = a_m``; a negative time turns ``theta_change`` or a
+disturbance off; ``command_timeout = 0`` and an acceleration limit of 0 mean none.
 """
 
 import dataclasses
-import inspect
 import math
 from typing import NamedTuple
 
@@ -51,30 +55,33 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 from kobuki_mrac.core.base import BaseEffects, StepDisturbance, ThetaChange
 from kobuki_mrac.core.dfl import DflGains, VELOCITY_SOURCES
 from kobuki_mrac.core.kinematic import KinematicGains
-from kobuki_mrac.core.model import KobukiLimits, Theta, theta_set, THETA_SET_NAMES
+from kobuki_mrac.core.model import KobukiLimits, Theta, theta_set
 from kobuki_mrac.core.mrac import MODES, MracGains
 from kobuki_mrac.core.rls import RlsGains
-from kobuki_mrac.core.scenarios import get_scenario, scenario_names
-from kobuki_mrac.core.trajectory import (Circle, Lemniscate, Line, make_trajectory,
-                                         RoundedSquare, TRAJECTORY_TYPES)
+from kobuki_mrac.core.trajectory import make_trajectory, TRAJECTORY_TYPES
 from kobuki_mrac.nodes.guard import GuardConfig
+from kobuki_mrac.presets import (DRIVER_COMMAND_TIMEOUT, effects_parameters, limits_parameters,
+                                 shape_fields)
 
-__all__ = ['Spec', 'ParameterSet', 'DEFAULT_SCENARIO', 'LIMIT_PRESETS', 'EFFECT_PRESETS',
-           'KINEMATIC_KINDS', 'scenario_spec', 'resolve_scenario', 'limits_specs',
-           'build_limits', 'trajectory_specs', 'build_trajectory', 'TrajectoryConfig',
-           'kinematic_specs', 'build_kinematic', 'KinematicConfig', 'mrac_specs', 'build_mrac',
-           'MracConfig', 'fake_specs', 'build_fake', 'FakeConfig', 'THETA_NAMES',
-           'THETA_C_NAMES', 'input_specs', 'build_guard']
+__all__ = ['Spec', 'ParameterSet', 'KINEMATIC_KINDS', 'DEFAULT_PERIOD', 'DEFAULT_TRAJECTORY',
+           'limits_specs', 'build_limits', 'trajectory_kind_spec', 'trajectory_specs',
+           'build_trajectory', 'TrajectoryConfig', 'kinematic_specs', 'build_kinematic',
+           'KinematicConfig', 'mrac_specs', 'build_mrac', 'MracConfig', 'fake_specs',
+           'build_fake', 'FakeConfig', 'THETA_NAMES', 'THETA_C_NAMES', 'input_specs',
+           'build_guard', 'STAMPED_SPEC_NAME']
 
-#: what the nodes run when started without parameters
-DEFAULT_SCENARIO = 'kobuki-eight'
-LIMIT_PRESETS = ('scenario', 'kobuki', 'kobuki_accel', 'unlimited')
-EFFECT_PRESETS = ('scenario', 'ideal', 'kobuki')
 KINEMATIC_KINDS = ('tangent', 'dfl')
 THETA_NAMES = tuple(f'theta{i}' for i in range(1, 7))
 THETA_C_NAMES = ('m1', 'm2', 'm3', 'm4', 'l1', 'l2', 'l3', 'l4')
-#: kobuki_node's command timeout [s]: the driver stops the base this long after the last command
-DRIVER_COMMAND_TIMEOUT = 0.6
+#: the Kobuki reports and executes at 50 Hz [s]
+DEFAULT_PERIOD = 0.02
+#: the trajectory type of a node started without parameters (its shape: the class defaults,
+#: the 1.5 m x 1.5 m figure eight at <= 0.53 m/s)
+DEFAULT_TRAJECTORY = 'lemniscate'
+#: the command type switch, as Nav2 Jazzy calls it
+STAMPED_SPEC_NAME = 'enable_stamped_cmd_vel'
+#: the model a node assumes without parameters
+_DEFAULT_THETA = 'kobuki_nominal'
 
 
 class Spec(NamedTuple):
@@ -83,8 +90,8 @@ class Spec(NamedTuple):
 
     ``lo``/``hi`` give a descriptor range (inclusive) of a scalar, or the range of every element
     of an array (checked by :class:`ParameterSet`, stated in ``additional_constraints``), whose
-    number of elements is ``length`` (default: that of the default value); ``choices`` a set of
-    allowed values (checked by :class:`ParameterSet`).
+    number of elements is ``length`` (default: that of the default value; -1: any number >= 1);
+    ``choices`` a set of allowed values (checked by :class:`ParameterSet`).
     """
 
     name: str
@@ -102,6 +109,9 @@ def _is_array(spec):
 
 
 def _array_length(spec):
+    """Return the number of elements of an array parameter (None: any number >= 1)."""
+    if spec.length == -1:
+        return None
     return spec.length if spec.length is not None else len(spec.default)
 
 
@@ -109,7 +119,8 @@ def _constraints(spec):
     if spec.choices:
         return f'one of: {", ".join(repr(c) for c in spec.choices)}'
     if _is_array(spec) and not (spec.default and isinstance(spec.default[0], str)):
-        text = f'{_array_length(spec)} values'
+        n = _array_length(spec)
+        text = f'{n} values' if n is not None else 'one or more values'
         if spec.lo is not None:
             text += f', each in [{spec.lo:g}, {spec.hi:g}]'
         return text
@@ -217,8 +228,8 @@ class ParameterSet:
                     f'{", ".join(repr(c) for c in spec.choices)}')
         if _is_array(spec) and not (spec.default and isinstance(spec.default[0], str)):
             n = _array_length(spec)
-            if len(value) != n:
-                return f'{name} needs {n} values, got {len(value)}'
+            if (n is not None and len(value) != n) or not value:
+                return f'{name} needs {n or "one or more"} values, got {len(value)}'
             if spec.lo is not None:
                 bad = [x for x in value if not spec.lo <= x <= spec.hi]
                 if bad:
@@ -252,91 +263,62 @@ class ParameterSet:
             self._apply(names)
 
 
-# --------------------------------------------------------------------------- scenario, limits
+# --------------------------------------------------------------------------- limits, period
+
+_LIMIT_DOC = {
+    'v_max': 'Velocity limit |v| <= v_max [m/s] (.inf: none; Kobuki 0.7).',
+    'w_max': 'Velocity limit |w| <= w_max [rad/s] (.inf: none; Kobuki pi).',
+    'a_max': 'Linear acceleration limit [m/s^2] (0: none; kobuki_core limiter 0.5).',
+    'a_min': 'Linear deceleration limit [m/s^2] (0: none; kobuki_core limiter 0.6).',
+    'alpha_max': 'Angular acceleration limit [rad/s^2] (0: none; kobuki_core limiter 3.5).',
+    'alpha_min': 'Angular deceleration limit [rad/s^2] (0: none; kobuki_core limiter 4.2).',
+}
 
 
-def scenario_spec(default=DEFAULT_SCENARIO):
-    """Return the ``scenario`` parameter (read-only; empty for none)."""
-    return Spec('scenario', default,
-                'Named scenario of kobuki_mrac.core.scenarios that sets the defaults of the other '
-                'parameters (trajectory, plant, initial estimate, limits, period); empty for '
-                'none.', read_only=True, choices=('',) + tuple(scenario_names()))
-
-
-def resolve_scenario(name):
-    """Return the scenario of a name, None for the empty name."""
-    return get_scenario(name) if name else None
-
-
-def _preset_limits(preset, scenario):
-    if preset == 'scenario':
-        return scenario.limits if scenario is not None else KobukiLimits()
-    if preset == 'kobuki':
-        return KobukiLimits()
-    if preset == 'kobuki_accel':
-        return KobukiLimits.kobuki_accel()
-    if preset == 'unlimited':
-        return KobukiLimits.unlimited()
-    raise ValueError(f'unknown limits preset {preset!r}')
-
-
-def limits_specs(scenario, preset='scenario'):
+def limits_specs():
     """
-    Return the velocity limit parameters.
-
-    Parameters
-    ----------
-    scenario : Scenario or None
-        Gives the ``scenario`` preset.
-    preset : str
-        The value of the ``limits`` parameter, declared first (its defaults depend on it).
+    Return the ``limits.*`` parameters (read-only), defaults those of a Kobuki.
 
     Returns
     -------
     list of Spec
-        ``v_max``, ``w_max``.
+        ``limits.v_max``, ``limits.w_max`` and the optional acceleration limits.
 
     """
-    lim = _preset_limits(preset, scenario)
-    return [
-        Spec('v_max', float(lim.v_max), 'Velocity limit |v| <= v_max [m/s] (inf: none).',
-             read_only=True),
-        Spec('w_max', float(lim.w_max), 'Velocity limit |w| <= w_max [rad/s] (inf: none).',
-             read_only=True),
-    ]
+    specs = []
+    for name, value in limits_parameters(KobukiLimits()).items():
+        key = name.split('.', 1)[1]
+        lo, hi = (None, None) if key in ('v_max', 'w_max') else (0.0, 1000.0)
+        specs.append(Spec(name, value, _LIMIT_DOC[key], read_only=True, lo=lo, hi=hi))
+    return specs
 
 
-def limits_preset_spec():
-    """Return the ``limits`` preset parameter."""
-    return Spec('limits', 'scenario',
-                'Velocity/acceleration limit preset: those of the scenario, of a Kobuki '
-                '(0.7 m/s, pi rad/s), of a Kobuki with the kobuki_core acceleration limiter, '
-                'or none.',
-                read_only=True, choices=LIMIT_PRESETS)
-
-
-def build_limits(values, scenario):
+def build_limits(values):
     """
-    Return the limits from the ``limits``, ``v_max``, ``w_max`` values.
+    Return the limits from the ``limits.*`` values.
 
     Returns
     -------
     KobukiLimits
-        The preset with its velocity limits replaced.
+        Validated limits (an acceleration limit of 0 is none).
 
     """
-    lim = _preset_limits(values['limits'], scenario)
-    for name in ('v_max', 'w_max'):
-        v = values[name]
-        if math.isnan(v) or v <= 0.0:
-            raise ValueError(f'{name} must be > 0 (inf for none), got {v}')
-    return dataclasses.replace(lim, v_max=values['v_max'], w_max=values['w_max'])
+    kw = {}
+    for f in dataclasses.fields(KobukiLimits):
+        v = values[f'limits.{f.name}']
+        if f.name in ('v_max', 'w_max'):
+            if math.isnan(v) or v <= 0.0:
+                raise ValueError(f'limits.{f.name} must be > 0 (.inf for none), got {v}')
+            kw[f.name] = v
+        else:
+            kw[f.name] = v if v > 0.0 else None
+    return KobukiLimits(**kw)
 
 
-def _period_spec(scenario):
-    dt = scenario.dt if scenario is not None else 0.02
-    return Spec('control_period', float(dt),
-                'Control period [s] (the Kobuki reports and executes at 50 Hz: 0.02).',
+def _period_spec():
+    return Spec('control_period', DEFAULT_PERIOD,
+                'Control period [s] (the Kobuki reports and executes at 50 Hz: 0.02); a node '
+                'that sees odometry at another rate says so (log, /diagnostics).',
                 read_only=True, lo=0.001, hi=1.0)
 
 
@@ -401,24 +383,9 @@ def build_guard(values):
 
 # --------------------------------------------------------------------------- trajectory
 
-_TRAJECTORY_CLASSES = {'circle': Circle, 'lemniscate': Lemniscate,
-                       'rounded_square': RoundedSquare, 'line': Line}
-
 _SHAPE_UNITS = {'radius': 'm', 'speed': 'm/s (circle: negative runs clockwise)', 'cx': 'm',
                 'cy': 'm', 'phase': 'rad', 'amplitude': 'm', 'period_s': 's', 'side': 'm',
                 'corner_length': 'm', 'heading': 'rad', 'x0': 'm', 'y0': 'm'}
-
-
-def _kind_of(traj):
-    for kind, cls in _TRAJECTORY_CLASSES.items():
-        if type(traj) is cls:
-            return kind
-    raise ValueError(f'unknown trajectory object {traj!r}')
-
-
-def _shape_fields(kind):
-    sig = inspect.signature(_TRAJECTORY_CLASSES[kind])
-    return [(n, p.default) for n, p in sig.parameters.items()]
 
 
 class TrajectoryConfig(NamedTuple):
@@ -432,34 +399,37 @@ class TrajectoryConfig(NamedTuple):
     preview: float
 
 
-def trajectory_specs(scenario):
+def trajectory_kind_spec():
+    """Return the structural ``trajectory`` parameter (the type), declared first."""
+    return Spec('trajectory', DEFAULT_TRAJECTORY,
+                'Trajectory type (core.trajectory.make_trajectory); its shape comes from the '
+                '<type>.* parameters, declared for this type only.', read_only=True,
+                choices=TRAJECTORY_TYPES)
+
+
+def trajectory_specs(kind):
     """
-    Return the parameters of ``trajectory_generator`` after ``scenario``.
+    Return the parameters of ``trajectory_generator`` after ``trajectory``.
+
+    Parameters
+    ----------
+    kind : str
+        The value of ``trajectory``.
 
     Returns
     -------
     list of Spec
-        ``trajectory`` (type) and the shape of every type as ``<type>.<field>``, the timing.
+        The shape ``<kind>.<field>`` (defaults: the core class's), the timing.
 
     """
-    traj = scenario.trajectory() if scenario is not None else None
-    kind0 = _kind_of(traj) if traj is not None else 'lemniscate'
-    specs = [Spec('trajectory', kind0,
-                  'Trajectory type (core.trajectory.make_trajectory); its shape comes from the '
-                  '<type>.* parameters, whose defaults are those of the scenario.', read_only=True,
-                  choices=TRAJECTORY_TYPES)]
-    for kind in TRAJECTORY_TYPES:
-        for name, default in _shape_fields(kind):
-            if traj is not None and kind == kind0:
-                default = getattr(traj, name)
-            specs.append(Spec(f'{kind}.{name}', float(default),
-                              f'{kind} {name} [{_SHAPE_UNITS.get(name, "-")}].',
-                              read_only=True))
+    specs = [Spec(f'{kind}.{name}', float(default),
+                  f'{kind} {name} [{_SHAPE_UNITS.get(name, "-")}].', read_only=True)
+             for name, default in shape_fields(kind)]
     specs += [
-        _period_spec(scenario),
-        Spec('start_delay', 1.0, 'Time at rest on the start pose before the trajectory starts '
+        _period_spec(),
+        Spec('start_delay', 5.0, 'Time at rest on the start pose before the trajectory starts '
              '[s] (applies at the next start or reset).', lo=0.0, hi=3600.0),
-        Spec('laps', 0, 'Number of laps, then rest at the end pose (0: endless; ignored by '
+        Spec('laps', 1, 'Number of laps, then rest at the end pose (0: endless; ignored by '
              'open paths).', lo=0, hi=1000000),
         Spec('preview', 0.1, 'How far ahead of the clock samples are published [s]; the '
              'kinematic controller needs the sample after each odometry stamp.', read_only=True,
@@ -484,7 +454,7 @@ def build_trajectory(values):
 
     """
     kind = values['trajectory']
-    shape = {name: values[f'{kind}.{name}'] for name, _ in _shape_fields(kind)}
+    shape = {name: values[f'{kind}.{name}'] for name, _ in shape_fields(kind)}
     traj = make_trajectory(kind, **shape)
     return TrajectoryConfig(traj, kind, values['control_period'], values['start_delay'],
                             values['laps'], values['preview'])
@@ -506,14 +476,14 @@ class KinematicConfig(NamedTuple):
     guard: GuardConfig
 
 
-def kinematic_specs(scenario, limits_preset='scenario'):
+def kinematic_specs():
     """
-    Return the parameters of ``kinematic_controller`` after ``scenario`` and ``limits``.
+    Return the parameters of ``kinematic_controller``.
 
     Returns
     -------
     list of Spec
-        Controller choice, gains, limits, timing.
+        Controller choice, gains (``tangent.*``, ``dfl.*``), limits, timing, input checks.
 
     """
     kg = KinematicGains()
@@ -522,9 +492,9 @@ def kinematic_specs(scenario, limits_preset='scenario'):
         Spec('controller', 'tangent', 'Kinematic law: tangent linearization (paper, eq. '
              '(4.1)-(4.3)) or dynamic feedback linearization.', read_only=True,
              choices=KINEMATIC_KINDS),
-        Spec('zeta', kg.zeta, 'tangent: damping of the scheduled poles [-].', lo=0.0,
+        Spec('tangent.zeta', kg.zeta, 'tangent: damping of the scheduled poles [-].', lo=0.0,
              hi=10.0),
-        Spec('b', kg.b, 'tangent: scheduling weight [rad^2/m^2].', lo=0.0, hi=1000.0),
+        Spec('tangent.b', kg.b, 'tangent: scheduling weight [rad^2/m^2].', lo=0.0, hi=1000.0),
         Spec('dfl.kp', dg.kp1, 'dfl: proportional gain on both position errors [1/s^2].',
              lo=0.0, hi=400.0),
         Spec('dfl.kd', dg.kd1, 'dfl: derivative gain on both velocity errors [1/s].', lo=0.0,
@@ -533,15 +503,15 @@ def kinematic_specs(scenario, limits_preset='scenario'):
              lo=0.0, hi=1.0),
         Spec('dfl.velocity_source', 'measured', 'dfl: speed used in the flat-output velocity.',
              read_only=True, choices=VELOCITY_SOURCES),
-        *limits_specs(scenario, limits_preset),
-        _period_spec(scenario),
+        *limits_specs(),
+        _period_spec(),
         Spec('reference_timeout', 0.5, 'No command while the newest reference sample is older '
              'than the odometry by more than this [s].', lo=0.001, hi=60.0),
         *input_specs(),
     ]
 
 
-def build_kinematic(values, scenario):
+def build_kinematic(values):
     """
     Build the kinematic controller configuration.
 
@@ -551,11 +521,11 @@ def build_kinematic(values, scenario):
         Validated gains and limits.
 
     """
-    gains = KinematicGains(values['zeta'], values['b'])
+    gains = KinematicGains(values['tangent.zeta'], values['tangent.b'])
     dfl = DflGains(kp1=values['dfl.kp'], kp2=values['dfl.kp'], kd1=values['dfl.kd'],
                    kd2=values['dfl.kd'], xi_min=values['dfl.xi_min'])
     return KinematicConfig(values['controller'], gains, dfl, values['dfl.velocity_source'],
-                           build_limits(values, scenario), values['control_period'],
+                           build_limits(values), values['control_period'],
                            values['reference_timeout'], build_guard(values))
 
 
@@ -597,6 +567,8 @@ _RLS_DOC = {
 }
 
 
+
+
 class MracConfig(NamedTuple):
     """What the compensator node runs."""
 
@@ -611,67 +583,62 @@ class MracConfig(NamedTuple):
     suspect_hold: float
 
 
-def _theta_default(set_name, scenario, attr):
-    if set_name:
-        return theta_set(set_name)
-    if scenario is not None:
-        return getattr(scenario, attr)
-    return theta_set('kobuki_nominal')
+def _stamped_spec(what):
+    return Spec(STAMPED_SPEC_NAME, False, f'{what} cmd_vel as geometry_msgs/TwistStamped '
+                'instead of Twist (the switch of Nav2 Jazzy).', read_only=True)
 
 
-def mrac_specs(scenario, theta0_set='', limits_preset='scenario'):
+def mrac_specs():
     """
-    Return the parameters of ``mrac_compensator`` after ``scenario``, ``theta0_set``, ``limits``.
+    Return the parameters of ``mrac_compensator``.
 
     Returns
     -------
     list of Spec
-        Mode, initial estimate, gains (``a_m``...), RLS settings (``rls.*``), watchdog, limits.
+        Mode, initial estimate, gains (``mrac.*``), RLS settings (``rls.*``), watchdog,
+        input checks, limits.
 
     """
-    theta0 = _theta_default(theta0_set, scenario, 'theta0')
     g = MracGains()
     specs = [
         Spec('mode', 'mrac', 'Compensator: adaptive (mrac), fixed model following with the '
              'initial estimate (fixed), or pass u_c through (kinematic). Switching restarts the '
              'reference model from the measured velocity.', choices=MODES),
-        Spec('use_stamped', False, 'Publish cmd_vel as TwistStamped instead of Twist.',
-             read_only=True),
-        Spec('theta0', list(theta0.as_array()), 'Initial model estimate theta1..theta6 '
-             '(default: theta0_set, else the scenario estimate).', read_only=True, lo=-100.0,
-             hi=100.0),
+        _stamped_spec('Publish'),
+        Spec('frame_id', 'base_footprint', 'header.frame_id of every TwistStamped command, '
+             'the zeros of the watchdog and of the shutdown included.', read_only=True),
+        Spec('theta0', [float(x) for x in theta_set(_DEFAULT_THETA).as_array()],
+             'Initial model estimate theta1..theta6 (default: the nominal Kobuki).',
+             read_only=True, lo=-100.0, hi=100.0),
     ]
     for f in dataclasses.fields(MracGains):
         desc, rng = _MRAC_DOC[f.name]
         val = getattr(g, f.name)
         if f.name == 'b_m':
-            val = (0.0, 0.0)
+            val = (0.0, 0.0) if val is None else val
         if isinstance(val, tuple):
             val = [float(x) for x in val]
         lo, hi = rng if rng is not None else (None, None)
-        specs.append(Spec(f.name, val, desc, lo=lo, hi=hi))
+        specs.append(Spec(f'mrac.{f.name}', val, desc, lo=lo, hi=hi))
     r = RlsGains()
     for f in dataclasses.fields(RlsGains):
         desc, (lo, hi) = _RLS_DOC[f.name]
-        specs.append(Spec(f'rls.{f.name}', getattr(r, f.name), desc, lo=lo, hi=hi))
+        val = getattr(r, f.name)
+        if isinstance(val, tuple):
+            val = [float(x) for x in val]
+        specs.append(Spec(f'rls.{f.name}', val, desc, lo=lo, hi=hi))
     specs += [
         Spec('input_timeout', 0.3, 'Watchdog: when u_c or odom has not arrived for this long '
              '[s] (well under the 0.6 s of the driver), the adaptation freezes and a zero '
              'command goes out every control period until both are back.', lo=0.02, hi=0.6),
         *input_specs(compensator=True),
-        *limits_specs(scenario, limits_preset),
-        _period_spec(scenario),
+        *limits_specs(),
+        _period_spec(),
     ]
     return specs
 
 
-def theta0_set_spec():
-    """Return the ``theta0_set`` parameter of the compensator."""
-    return Spec('theta0_set', '', 'Named initial estimate (core.model.theta_set); empty: the '
-                'estimate of the scenario.', read_only=True, choices=('',) + THETA_SET_NAMES)
-
-
-def build_mrac(values, scenario):
+def build_mrac(values):
     """
     Build the compensator configuration.
 
@@ -681,15 +648,19 @@ def build_mrac(values, scenario):
         Validated mode, estimate, gains, RLS settings and limits.
 
     """
-    b_m = values['b_m']
-    kw = {f.name: values[f.name] for f in dataclasses.fields(MracGains)}
+    kw = {f.name: values[f'mrac.{f.name}'] for f in dataclasses.fields(MracGains)}
+    b_m = kw['b_m']
     kw['b_m'] = None if (len(b_m) == 2 and all(x == 0.0 for x in b_m)) else tuple(b_m)
     for name in ('a_m', 'q', 'gamma', 'delta_max'):
         kw[name] = tuple(kw[name])
     gains = MracGains(**kw)
-    rls = RlsGains(**{f.name: values[f'rls.{f.name}'] for f in dataclasses.fields(RlsGains)})
+    rkw = {}
+    for f in dataclasses.fields(RlsGains):
+        v = values[f'rls.{f.name}']
+        rkw[f.name] = tuple(v) if isinstance(v, list) else v
+    rls = RlsGains(**rkw)
     theta0 = Theta.from_array(values['theta0'])
-    return MracConfig(values['mode'], theta0, gains, rls, build_limits(values, scenario),
+    return MracConfig(values['mode'], theta0, gains, rls, build_limits(values),
                       values['control_period'], values['input_timeout'], build_guard(values),
                       values['input.suspect_hold'])
 
@@ -710,80 +681,60 @@ class FakeConfig(NamedTuple):
     start: tuple
 
 
-def theta_set_spec():
-    """Return the ``theta_set`` parameter of the fake base."""
-    return Spec('theta_set', '', 'Named true plant (core.model.theta_set); empty: the '
-                'plant of the scenario.', read_only=True, choices=('',) + THETA_SET_NAMES)
+def default_start_pose():
+    """Return the start pose of the default trajectory ``(x, y, yaw)``: on it, at rest."""
+    r = make_trajectory(DEFAULT_TRAJECTORY).sample(0.0)
+    return [float(r.x), float(r.y), float(r.yaw)]
 
 
-def effects_preset_spec():
-    """Return the ``effects`` preset parameter of the fake base."""
-    return Spec('effects', 'scenario', 'Preset of the Kobuki effects the individual effect '
-                'parameters default to: those of the scenario, none (ideal), or all of a Kobuki.',
-                read_only=True, choices=EFFECT_PRESETS)
-
-
-def _preset_effects(preset, scenario):
-    if preset == 'scenario':
-        return scenario.effects if scenario is not None else BaseEffects()
-    if preset == 'ideal':
-        return BaseEffects()
-    if preset == 'kobuki':
-        return BaseEffects.kobuki()
-    raise ValueError(f'unknown effects preset {preset!r}')
-
-
-def fake_specs(scenario, theta_set_name='', effects_preset='scenario', limits_preset='scenario'):
+def fake_specs():
     """
-    Return the parameters of ``fake_kobuki`` after its structural ones.
+    Return the parameters of ``fake_kobuki``.
 
     Returns
     -------
     list of Spec
-        Plant, effects, schedule, noise seed, lockstep and frames.
+        Plant, effects (defaults: the ideal base of the core with kobuki_node's 0.6 s timeout),
+        plant change, disturbances, noise seed, start, limits, lockstep and frames.
 
     """
-    theta = _theta_default(theta_set_name, scenario, 'theta_true')
-    e = _preset_effects(effects_preset, scenario)
-    start = scenario.start_state()[:3] if scenario is not None else (0.0, 0.0, 0.0)
-    timeout = e.command_timeout if e.command_timeout is not None else DRIVER_COMMAND_TIMEOUT
+    theta = [float(x) for x in theta_set(_DEFAULT_THETA).as_array()]
+    e = effects_parameters(BaseEffects())
     return [
-        Spec('theta', list(theta.as_array()), 'True plant theta1..theta6 (default: '
-             'theta_set, else the scenario plant); may change while running.', lo=-100.0,
-             hi=100.0),
-        Spec('command_encoding', e.command_encoding, 'int16 speed/radius encoding with its '
+        Spec('theta', list(theta), 'True plant theta1..theta6 (default: the nominal Kobuki); '
+             'may change while running.', lo=-100.0, hi=100.0),
+        Spec('command_encoding', e['command_encoding'], 'int16 speed/radius encoding with its '
              'dead zones.'),
-        Spec('accel_limiter', e.accel_limiter, 'The kobuki_core acceleration limiter.'),
-        Spec('command_timeout', float(timeout), 'Stop this long after the last command [s] '
-             '(kobuki_node: 0.6; 0: never).', lo=0.0, hi=60.0),
-        Spec('command_delay', int(e.command_delay), 'Command delay in control packets '
+        Spec('accel_limiter', e['accel_limiter'], 'The kobuki_core acceleration limiter.'),
+        Spec('command_timeout', e['command_timeout'], 'Stop this long after the last command '
+             f'[s] (kobuki_node: {DRIVER_COMMAND_TIMEOUT}; 0: never).', lo=0.0, hi=60.0),
+        Spec('command_delay', e['command_delay'], 'Command delay in control packets '
              '(Kobuki: 1).', lo=0, hi=10),
-        Spec('encoders', e.encoders, 'Odometry from quantized encoders and dead reckoning.'),
-        Spec('gyro', e.gyro, 'Yaw and yaw rate from a gyro with noise and bias.'),
-        Spec('gyro_noise', float(e.gyro_noise), 'Gyro white noise per sample [rad/s].', lo=0.0,
+        Spec('encoders', e['encoders'], 'Odometry from quantized encoders and dead reckoning.'),
+        Spec('gyro', e['gyro'], 'Yaw and yaw rate from a gyro with noise and bias.'),
+        Spec('gyro_noise', e['gyro_noise'], 'Gyro white noise per sample [rad/s].', lo=0.0,
              hi=1.0),
-        Spec('gyro_bias', float(e.gyro_bias), 'Gyro bias [rad/s].', lo=-1.0, hi=1.0),
-        Spec('velocity_noise', [float(x) for x in e.velocity_noise], 'Standard deviation of '
-             'extra noise on the measured (v, w) [m/s, rad/s].', lo=0.0, hi=1.0),
-        Spec('schedule', True, 'Apply the parameter schedule of the scenario (payload).',
-             read_only=True),
-        Spec('disturbances', True, 'Apply the step input disturbances of the scenario.',
-             read_only=True),
-        Spec('theta_change_time', -1.0, 'Time of an extra change of the true plant to '
-             'theta_change [s] (negative: none).', read_only=True, lo=-1.0, hi=1e6),
-        Spec('theta_change', list(theta.as_array()), 'The plant after theta_change_time.',
+        Spec('gyro_bias', e['gyro_bias'], 'Gyro bias [rad/s].', lo=-1.0, hi=1.0),
+        Spec('velocity_noise', e['velocity_noise'], 'Standard deviation of extra noise on the '
+             'measured (v, w) [m/s, rad/s].', lo=0.0, hi=1.0),
+        Spec('theta_change.time', -1.0, 'Time of a change of the true plant to '
+             'theta_change.theta [s] (negative: none).', read_only=True, lo=-1.0, hi=1e6),
+        Spec('theta_change.theta', list(theta), 'The plant after theta_change.time.',
              read_only=True, lo=-100.0, hi=100.0),
-        Spec('disturbance_time', -1.0, 'Time of an extra step input disturbance [s] '
-             '(negative: none).', read_only=True, lo=-1.0, hi=1e6),
-        Spec('disturbance', [0.0, 0.0], 'The step (dv, dw) added to the tracked command '
-             '[m/s, rad/s].', read_only=True, lo=-10.0, hi=10.0),
+        Spec('disturbances.time', [-1.0], 'Times of step input disturbances [s] (negative: '
+             'none); one entry per step, with disturbances.dv and disturbances.dw.',
+             read_only=True, lo=-1.0, hi=1e6, length=-1),
+        Spec('disturbances.dv', [0.0], 'Each step added to the tracked v [m/s].',
+             read_only=True, lo=-10.0, hi=10.0, length=-1),
+        Spec('disturbances.dw', [0.0], 'Each step added to the tracked w [rad/s].',
+             read_only=True, lo=-10.0, hi=10.0, length=-1),
         Spec('seed', 0, 'Seed of the noise generator.', read_only=True, lo=0, hi=2 ** 31 - 1),
-        Spec('start_pose', [float(x) for x in start], 'Start pose (x, y, yaw) [m, m, rad] '
-             '(default: the start of the scenario).', read_only=True, lo=-1e6, hi=1e6),
-        _period_spec(scenario),
-        *limits_specs(scenario, limits_preset),
-        Spec('use_stamped', False, 'Subscribe cmd_vel as TwistStamped instead of Twist.',
-             read_only=True),
+        Spec('start_pose', default_start_pose(), 'Start pose (x, y, yaw) [m, m, rad] '
+             '(default: the start of the default trajectory).', read_only=True, lo=-1e6,
+             hi=1e6),
+        _period_spec(),
+        *limits_specs(),
+        _stamped_spec('Subscribe'),
         Spec('lockstep', False, 'Own /clock: advance one period only when the chain has '
              'answered the current odometry (or after lockstep_timeout).', read_only=True),
         Spec('lockstep_timeout', 1.0, 'Lockstep: wall-clock wait for the answer before '
@@ -799,14 +750,14 @@ def fake_specs(scenario, theta_set_name='', effects_preset='scenario', limits_pr
     ]
 
 
-def build_fake(values, scenario):
+def build_fake(values):
     """
     Build the fake base configuration.
 
     Returns
     -------
     FakeConfig
-        Validated plant, effects, schedule and disturbances.
+        Validated plant, effects, plant change and disturbances.
 
     """
     timeout = values['command_timeout']
@@ -817,19 +768,22 @@ def build_fake(values, scenario):
         gyro=values['gyro'], gyro_noise=values['gyro_noise'], gyro_bias=values['gyro_bias'],
         velocity_noise=tuple(values['velocity_noise']))
     theta = Theta.from_array(values['theta'])
-    schedule = list(scenario.schedule) if (scenario is not None and values['schedule']) else []
-    if values['theta_change_time'] >= 0.0:
-        schedule.append(ThetaChange(values['theta_change_time'],
-                                    Theta.from_array(values['theta_change'])))
-    dist = list(scenario.disturbances) if (scenario is not None
-                                           and values['disturbances']) else []
-    if values['disturbance_time'] >= 0.0:
-        d = values['disturbance']
-        if len(d) != 2 or not all(math.isfinite(x) for x in d):
-            raise ValueError(f'disturbance needs two finite values (dv, dw), got {d}')
-        dist.append(StepDisturbance(values['disturbance_time'], d[0], d[1]))
+    schedule = []
+    if values['theta_change.time'] >= 0.0:
+        schedule.append(ThetaChange(values['theta_change.time'],
+                                    Theta.from_array(values['theta_change.theta'])))
+    times, dv, dw = (values[f'disturbances.{k}'] for k in ('time', 'dv', 'dw'))
+    if not len(times) == len(dv) == len(dw):
+        raise ValueError(f'disturbances.time, .dv and .dw need as many values, got '
+                         f'{len(times)}, {len(dv)}, {len(dw)}')
+    dist = []
+    for t, a, b in zip(times, dv, dw):
+        if not all(math.isfinite(x) for x in (t, a, b)):
+            raise ValueError(f'disturbance ({t}, {a}, {b}) is not finite')
+        if t >= 0.0:
+            dist.append(StepDisturbance(t, a, b))
     start = values['start_pose']
     if len(start) != 3 or not all(math.isfinite(x) for x in start):
         raise ValueError(f'start_pose needs three finite values (x, y, yaw), got {start}')
-    return FakeConfig(theta, effects, build_limits(values, scenario), tuple(schedule),
-                      tuple(dist), values['seed'], values['control_period'], tuple(start))
+    return FakeConfig(theta, effects, build_limits(values), tuple(schedule), tuple(dist),
+                      values['seed'], values['control_period'], tuple(start))

@@ -19,9 +19,12 @@ rclpy's own SIGINT/SIGTERM handlers shut the context down *before* ``spin`` retu
 could no longer publish anything in its ``finally`` block. The compensator must send a zero
 command when it stops (a base must not keep its last command until the driver's 0.6 s timeout),
 so the executables install plain Python handlers instead (``SignalHandlerOptions.NO``): SIGINT
-and SIGTERM raise ``KeyboardInterrupt`` in the spin loop, ``destroy_node`` publishes the zero,
-then the context is shut down. The loop waits at most 0.2 s at a time, since a Python handler
-only runs between two waits (a node on ``use_sim_time`` without ``/clock`` has no timer firing).
+and SIGTERM (what launch and systemd send) only set a flag, which the spin loop checks between
+two ``spin_once``; then ``destroy_node`` publishes the zero and the context is shut down. The
+handler never raises: an exception raised inside a callback (a timer's, a subscription's) would
+be logged by the executor as a fatal error with its traceback. The loop waits at most 0.2 s at
+a time, since a Python handler only runs between two waits (a node on ``use_sim_time`` without
+``/clock`` has no timer firing).
 """
 
 import signal
@@ -35,10 +38,6 @@ __all__ = ['run', 'make_executor', 'Counters', 'Throttle']
 
 #: longest time the executable waits without returning to Python [s]
 _WAKE_UP = 0.2
-
-
-def _interrupt(signum, frame):
-    raise KeyboardInterrupt
 
 
 def make_executor(context=None):
@@ -93,8 +92,12 @@ def run(node_class, args=None):
         print(f'{node_class.__name__}: cannot initialize ROS: '
               f'{" ".join(str(exc).split())}', file=sys.stderr)
         return 1
-    signal.signal(signal.SIGINT, _interrupt)
-    signal.signal(signal.SIGTERM, _interrupt)
+    stop = []
+
+    def interrupt(signum, frame):
+        stop.append(signum)  # no exception: this may run inside a callback
+
+    old = {sig: signal.signal(sig, interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
     node = None
     executor = None
     status = 0
@@ -107,7 +110,7 @@ def run(node_class, args=None):
         else:
             executor = make_executor()
             executor.add_node(node)
-            while rclpy.ok():
+            while rclpy.ok() and not stop:
                 # a bounded wait: Python runs the signal handler between two waits, also when
                 # no timer fires (use_sim_time without /clock)
                 executor.spin_once(timeout_sec=_WAKE_UP)
@@ -120,6 +123,8 @@ def run(node_class, args=None):
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
     return status
 
 

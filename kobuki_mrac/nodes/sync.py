@@ -34,8 +34,8 @@ import math
 from kobuki_mrac.core.model import wrap_angle
 from kobuki_mrac.core.trajectory import RefSample
 
-__all__ = ['StampedBuffer', 'ReferenceBuffer', 'EXACT', 'INTERPOLATED', 'WAIT', 'STALE',
-           'EMPTY', 'BEFORE']
+__all__ = ['StampedBuffer', 'ReferenceBuffer', 'RateCheck', 'EXACT', 'INTERPOLATED', 'WAIT',
+           'STALE', 'EMPTY', 'BEFORE']
 
 EXACT = 'exact'
 INTERPOLATED = 'interpolated'
@@ -43,6 +43,61 @@ WAIT = 'wait'
 STALE = 'stale'
 EMPTY = 'empty'
 BEFORE = 'before'
+
+
+class RateCheck:
+    """
+    Compare the period of a stamped input with the configured control period.
+
+    The measured period is the median of the last ``window`` stamp differences (robust to
+    jitter and to a lost message); it disagrees when it is off by more than ``tolerance``
+    (relative). Stamps only: deterministic in lockstep.
+
+    Parameters
+    ----------
+    period_ns : int
+        The configured period [ns].
+    window : int
+        Number of stamp differences looked at.
+    tolerance : float
+        Relative disagreement that counts.
+
+    """
+
+    def __init__(self, period_ns, window=25, tolerance=0.25):
+        self.period_ns = int(period_ns)
+        self.window = int(window)
+        self.tolerance = float(tolerance)
+        self._diffs = []
+        self._last = None
+
+    def add(self, stamp_ns):
+        """Take the stamp of a new sample."""
+        if self._last is not None and stamp_ns > self._last:
+            self._diffs.append(stamp_ns - self._last)
+            del self._diffs[:-self.window]
+        self._last = stamp_ns
+
+    @property
+    def measured_ns(self):
+        """Return the measured period [ns], None before ``window`` differences."""
+        if len(self._diffs) < self.window:
+            return None
+        d = sorted(self._diffs)
+        return d[len(d) // 2]
+
+    @property
+    def disagrees(self):
+        """Return True when the measured period is off the configured one."""
+        m = self.measured_ns
+        return m is not None and abs(m - self.period_ns) > self.tolerance * self.period_ns
+
+    def describe(self):
+        """Return a one-line description of a disagreement."""
+        m = self.measured_ns
+        return (f'odom arrives every {m * 1e-9 * 1000:.1f} ms ({1e9 / m:.1f} Hz) but '
+                f'control_period is {self.period_ns * 1e-6:.1f} ms '
+                f'({1e9 / self.period_ns:.1f} Hz): set control_period to the odometry rate')
 
 
 class StampedBuffer:

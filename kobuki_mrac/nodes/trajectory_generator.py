@@ -28,8 +28,10 @@ ROS time at start-up). On every timer tick (ROS clock, so per ``/clock`` step un
 ``use_sim_time``) the generator publishes every grid sample up to ``now + preview`` not yet
 published, so a tick that comes late or is skipped changes nothing: the set of published samples
 and their values depend on the stamps only (deterministic lockstep). A jump of the clock by more
-than a second (the first ``/clock`` of a simulation, a restarted simulation) re-anchors the grid
-at the new time, the trajectory continuing where it was.
+than a second (a restarted simulation) re-anchors the grid at the new time, the trajectory
+continuing where it was. A ROS time of zero is a clock not set yet (``use_sim_time`` before the
+first ``/clock``): the grid is anchored, and the first sample published, at the first non-zero
+time, so the run starts there exactly (as the offline simulator's ``k = 0``).
 
 Services: ``trajectory/start`` (std_srvs/Trigger), ``trajectory/pause`` (std_srvs/SetBool: true
 pauses, false resumes), ``trajectory/reset`` (std_srvs/Trigger: back to rest on the start pose,
@@ -110,9 +112,8 @@ class TrajectoryGenerator(Node):
         super().__init__(**kwargs)
         self.counters = Counters()
         self._params = params.ParameterSet(self, self._check, self._apply)
-        sc_name = self._params.declare([params.scenario_spec()])['scenario']
-        self._scenario = params.resolve_scenario(sc_name)
-        self._params.declare(params.trajectory_specs(self._scenario))
+        kind = self._params.declare([params.trajectory_kind_spec()])['trajectory']
+        self._params.declare(params.trajectory_specs(kind))
         self._params.activate()
         self._cfg = params.build_trajectory(self._params.values)
         v = self._params.values
@@ -121,11 +122,11 @@ class TrajectoryGenerator(Node):
         self._preview_ns = sec_to_ns(self._cfg.preview)
         self._path_step = v['path_step']
 
-        self._pub = self.create_publisher(Odometry, 'trajectory/reference',
-                                          qos.qos_for(qos.REFERENCE))
-        self._path_pub = self.create_publisher(Path, 'trajectory/path', qos.qos_for(qos.PATH))
-        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics',
-                                               qos.qos_for(qos.DIAGNOSTICS))
+        self._pub = qos.publisher(self, Odometry, 'trajectory/reference',
+                                  qos.REFERENCE)
+        self._path_pub = qos.publisher(self, Path, 'trajectory/path', qos.PATH)
+        self._diag_pub = qos.publisher(self, DiagnosticArray, '/diagnostics',
+                                       qos.DIAGNOSTICS)
         self.create_service(Trigger, 'trajectory/start', self._on_start)
         self.create_service(SetBool, 'trajectory/pause', self._on_pause)
         self.create_service(Trigger, 'trajectory/reset', self._on_reset)
@@ -134,8 +135,8 @@ class TrajectoryGenerator(Node):
         self._origin_ns = now
         self._next_n = 0
         self.timeline = Timeline(now, -self._cfg.start_delay, v['autostart'], self._period_ns)
+        self._anchored = False
         self._publish_due(now)
-        self._publish_path()
         self.create_timer(self._cfg.period_s, self._on_tick)
         self.create_timer(1.0, self._publish_diagnostics)
         self.get_logger().info(
@@ -195,6 +196,14 @@ class TrajectoryGenerator(Node):
         return self.timeline.tau(self.next_stamp_ns) >= self._end_tau()
 
     def _publish_due(self, now_ns):
+        if not self._anchored:
+            if now_ns == 0:
+                return  # the clock is not set yet
+            self._origin_ns = now_ns
+            self._next_n = 0
+            self.timeline.reset(now_ns, -self._cfg.start_delay, self._params.values['autostart'])
+            self._anchored = True
+            self._publish_path()
         last = self._stamp(self._next_n - 1)
         if now_ns - self.next_stamp_ns > _JUMP_NS or last - now_ns > self._preview_ns + _JUMP_NS:
             tau = self.timeline.tau(self.next_stamp_ns)

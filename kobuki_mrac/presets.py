@@ -1,0 +1,217 @@
+# Copyright 2026 The kobuki_mrac authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Scenarios as explicit node parameters, and what a ROS parameter file sets (ROS-free).
+
+The nodes take explicit parameters only (``tangent.*``, ``dfl.*``, ``mrac.*``, ``rls.*``,
+``input.*``, ``limits.*`` and a few plain ones); a scenario is a tool concept. The tools
+(``bringup``, the chain of :mod:`kobuki_mrac.nodes.chain`, ``bench``) turn a scenario into the
+parameters of each node with :func:`scenario_parameters`, and a preset is a YAML file under
+``config/`` that states every value in force.
+
+:func:`file_parameters` reads what a ROS parameter file sets for one node (by the node-name
+keys rcl matches: ``/**``, ``name``, ``/name``, ``/ns/name``, ``/**/name``, ``*`` wildcards),
+flattened to the dotted parameter names, so that ``bringup`` can let the file beat its own
+defaults (rclpy's ``parameter_overrides`` would otherwise beat the file).
+"""
+
+import dataclasses
+import inspect
+import re
+
+from kobuki_mrac.core.base import StepDisturbance, ThetaChange
+from kobuki_mrac.core.model import KobukiLimits
+from kobuki_mrac.core.trajectory import Circle, Lemniscate, Line, RoundedSquare
+
+__all__ = ['DEFAULT_SCENARIO', 'NODE_NAMES', 'TRAJECTORY_CLASSES', 'trajectory_kind', 'shape_fields',
+           'trajectory_parameters', 'limits_parameters', 'effects_parameters',
+           'scenario_parameters', 'flatten', 'file_parameters', 'DRIVER_COMMAND_TIMEOUT']
+
+#: the scenario the tools run by default
+DEFAULT_SCENARIO = 'kobuki-eight'
+#: the node names of the package (the keys of a parameter file)
+NODE_NAMES = ('trajectory_generator', 'kinematic_controller', 'mrac_compensator', 'fake_kobuki')
+#: kobuki_node's command timeout [s]: the driver stops the base this long after the last command
+DRIVER_COMMAND_TIMEOUT = 0.6
+TRAJECTORY_CLASSES = {'circle': Circle, 'lemniscate': Lemniscate,
+                      'rounded_square': RoundedSquare, 'line': Line}
+#: limits that are optional in the core (None): 0 in a parameter
+_OPTIONAL_LIMITS = ('a_max', 'a_min', 'alpha_max', 'alpha_min')
+
+
+def trajectory_kind(traj):
+    """Return the type name of a core trajectory object."""
+    for kind, cls in TRAJECTORY_CLASSES.items():
+        if type(traj) is cls:
+            return kind
+    raise ValueError(f'unknown trajectory object {traj!r}')
+
+
+def shape_fields(kind):
+    """Return ``[(name, default), ...]`` of the shape of a trajectory type."""
+    if kind not in TRAJECTORY_CLASSES:
+        raise ValueError(f'unknown trajectory type {kind!r}; known: '
+                         f'{", ".join(TRAJECTORY_CLASSES)}')
+    sig = inspect.signature(TRAJECTORY_CLASSES[kind])
+    return [(n, p.default) for n, p in sig.parameters.items()]
+
+
+def trajectory_parameters(traj):
+    """Return ``trajectory`` and ``<type>.<field>`` of a trajectory object."""
+    kind = trajectory_kind(traj)
+    out = {'trajectory': kind}
+    for name, _ in shape_fields(kind):
+        out[f'{kind}.{name}'] = float(getattr(traj, name))
+    return out
+
+
+def limits_parameters(lim):
+    """Return the ``limits.*`` parameters of a :class:`KobukiLimits` (0: no such limit)."""
+    out = {}
+    for f in dataclasses.fields(KobukiLimits):
+        val = getattr(lim, f.name)
+        out[f'limits.{f.name}'] = 0.0 if val is None else float(val)
+    return out
+
+
+def effects_parameters(e):
+    """
+    Return the fake base's effect parameters of a :class:`BaseEffects`.
+
+    A ``command_timeout`` of None (the core's ideal base) becomes kobuki_node's 0.6 s: the fake
+    base stands for the driver, which always has one.
+    """
+    timeout = e.command_timeout if e.command_timeout is not None else DRIVER_COMMAND_TIMEOUT
+    return {'command_encoding': bool(e.command_encoding),
+            'accel_limiter': bool(e.accel_limiter), 'command_timeout': float(timeout),
+            'command_delay': int(e.command_delay), 'encoders': bool(e.encoders),
+            'gyro': bool(e.gyro), 'gyro_noise': float(e.gyro_noise),
+            'gyro_bias': float(e.gyro_bias),
+            'velocity_noise': [float(x) for x in e.velocity_noise]}
+
+
+def _theta(theta):
+    return [float(x) for x in theta.as_array()]
+
+
+def scenario_parameters(scenario, controller='mrac', kinematic='tangent', seed=0,
+                        effects=None):
+    """
+    Return the parameters of every node that make the node chain run a scenario.
+
+    Parameters
+    ----------
+    scenario : kobuki_mrac.core.scenarios.Scenario
+        Trajectory, plant, initial estimate, limits, start, period, schedule, disturbances.
+    controller : str
+        Compensator ``mode``.
+    kinematic : str
+        Kinematic law (``controller`` of ``kinematic_controller``).
+    seed : int
+        Noise seed of the fake base.
+    effects : BaseEffects, optional
+        Kobuki effects of the fake base (default: those of the scenario).
+
+    Returns
+    -------
+    dict
+        Node name -> ``{parameter: value}``; the gains are left to the node defaults (those of
+        the core's dataclasses), as in the offline simulator.
+
+    """
+    lim = limits_parameters(scenario.limits)
+    dt = float(scenario.dt)
+    changes = [c for c in scenario.schedule if isinstance(c, ThetaChange)]
+    if len(changes) > 1 or len(changes) != len(scenario.schedule):
+        raise ValueError(f'scenario {scenario.name}: the fake base takes one plant change')
+    dist = [d for d in scenario.disturbances if isinstance(d, StepDisturbance)]
+    fake = {'theta': _theta(scenario.theta_true),
+            **effects_parameters(effects if effects is not None else scenario.effects),
+            'theta_change.time': float(changes[0].t) if changes else -1.0,
+            'theta_change.theta': _theta(changes[0].theta if changes else scenario.theta_true),
+            'disturbances.time': [float(d.t) for d in dist] or [-1.0],
+            'disturbances.dv': [float(d.dv) for d in dist] or [0.0],
+            'disturbances.dw': [float(d.dw) for d in dist] or [0.0],
+            'seed': int(seed),
+            'start_pose': [float(x) for x in scenario.start_state()[:3]],
+            'control_period': dt, **lim}
+    return {
+        'trajectory_generator': {**trajectory_parameters(scenario.trajectory()),
+                                 'control_period': dt, 'start_delay': 0.0, 'laps': 0},
+        'kinematic_controller': {'controller': kinematic, 'control_period': dt, **lim},
+        'mrac_compensator': {'mode': controller, 'theta0': _theta(scenario.theta0),
+                             'control_period': dt, **lim},
+        'fake_kobuki': fake,
+    }
+
+
+def flatten(params, prefix=''):
+    """Return a nested ``ros__parameters`` mapping with dotted names (``rls.forgetting``)."""
+    out = {}
+    for key, value in params.items():
+        name = f'{prefix}{key}'
+        if isinstance(value, dict):
+            out.update(flatten(value, name + '.'))
+        else:
+            out[name] = value
+    return out
+
+
+def _key_regex(key):
+    key = key if key.startswith('/') else '/' + key
+    parts = []
+    for token in key[1:].split('/'):
+        if token == '**':
+            parts.append('(/[^/]+)*')
+        else:
+            parts.append('/' + re.escape(token).replace(r'\*', '[^/]*'))
+    return re.compile(''.join(parts) + '$')
+
+
+def file_parameters(data, node_name, namespace=''):
+    """
+    Return what a parameter file sets for one node, flattened, in rcl's order of precedence.
+
+    Parameters
+    ----------
+    data : dict
+        The loaded YAML of a ROS parameter file.
+    node_name : str
+        The node's name.
+    namespace : str
+        The node's namespace (``''`` or ``/ns``).
+
+    Returns
+    -------
+    dict
+        Dotted parameter name -> value, for every key of the file matching the node (later
+        keys of the file win, as in rcl).
+
+    Raises
+    ------
+    ValueError
+        When an entry of a matching key lacks ``ros__parameters``.
+
+    """
+    ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
+    fq = f'{ns}/{node_name}'
+    out = {}
+    for key, entry in (data or {}).items():
+        if not isinstance(key, str) or not _key_regex(key).match(fq):
+            continue
+        if not isinstance(entry, dict) or not isinstance(entry.get('ros__parameters'), dict):
+            raise ValueError(f'{key}: needs a ros__parameters mapping')
+        out.update(flatten(entry['ros__parameters']))
+    return out
