@@ -23,11 +23,11 @@ PACKAGE_NAME = 'kobuki_mrac'
 
 # On a robot the ROS 2 Python packages come from the system Jazzy install (apt, rosdep on
 # package.xml); they are never a hard requirement of this distribution. The 'ros' extra pins the
-# PyPI wheels used for development and CI on a machine without a ROS install.
+# PyPI wheels used for development and CI on a machine without a ROS install, by the names the
+# package is specified with (the Jazzy meta-packages; the fastrtps extra brings the RMW).
 ROS_WHEELS = [
-    'ros-rclpy==7.1.6',
-    'ros-common-interfaces==5.3.6',
-    'ros-rmw-fastrtps-cpp==8.4.3',
+    'ros-jazzy-rclpy[fastrtps]==7.1.6',
+    'ros-jazzy-common-interfaces==5.3.6',
 ]
 
 TEST_REQUIRES = [
@@ -46,6 +46,10 @@ TEST_REQUIRES = [
     'pep8-naming',
     'ros-ament-flake8==0.17.3',
     'ros-ament-pep257==0.17.3',
+    'ros-ament-package==0.17.2',
+    'colcon-core==0.21.3',
+    'colcon-ros==0.5.0',
+    'colcon-python-setup-py==0.2.9',
 ]
 
 setup(
@@ -56,6 +60,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE_NAME]),
         ('share/' + PACKAGE_NAME, ['package.xml']),
         ('share/' + PACKAGE_NAME + '/config', sorted(glob('config/*.yaml'))),
+        ('share/' + PACKAGE_NAME + '/launch', sorted(glob('launch/*.launch.xml'))),
     ],
     python_requires='>=3.10',
     install_requires=[

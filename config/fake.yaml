@@ -1,38 +1,145 @@
 # Copyright 2026 The kobuki_mrac authors
 # Licensed under the Apache License, Version 2.0 (see LICENSE).
 #
-# The node chain on the simulated base (fake_kobuki) with every Kobuki effect on: int16
-# speed/radius encoding, one-packet command delay, quantized encoders, gyro noise and bias,
-# the driver's 0.6 s command timeout. Free running on the wall clock:
+# The fake preset: the node chain on the simulated base (fake_kobuki) on the kobuki-eight
+# figure eight with every Kobuki effect on (int16 speed/radius encoding, one-packet command
+# delay, quantized encoders, gyro noise and bias, the driver's 0.6 s command timeout), every
+# value in force stated. Free running on the wall clock:
 #
-#   ros2 run kobuki_mrac fake_kobuki --ros-args --params-file config/fake.yaml
-#   (same for trajectory_generator, kinematic_controller, mrac_compensator)
+#   ros2 launch kobuki_mrac fake.launch.xml
 #
-# Lockstep (deterministic, faster than real time): add `lockstep: true` to fake_kobuki and
-# `use_sim_time: true` to the other three.
-/**:
-  ros__parameters:
-    scenario: kobuki-eight
-
-fake_kobuki:
-  ros__parameters:
-    effects: kobuki
-    seed: 0
-
+# Lockstep (deterministic, faster than real time): `kobuki_mrac bringup --lockstep`, or set
+# `lockstep: true` on fake_kobuki and `use_sim_time: true` on the other three.
 trajectory_generator:
   ros__parameters:
-    start_delay: 2.0
+    autostart: true
+    control_period: 0.02
+    frame_id: odom
     laps: 3
-
+    lemniscate:
+      amplitude: 0.75
+      cx: 0.0
+      cy: 0.0
+      period_s: 20.0
+    path_step: 0.1
+    preview: 0.1
+    start_delay: 2.0
+    trajectory: lemniscate
 kinematic_controller:
   ros__parameters:
+    control_period: 0.02
     controller: tangent
-
+    dfl:
+      kd: 4.0
+      kp: 4.0
+      velocity_source: measured
+      xi_min: 0.05
+    input:
+      base_frame: ''
+      future_tolerance: 1.0
+      jump_distance: 0.2
+      jump_yaw: 0.5
+      max_position: 10000.0
+      max_speed: 10.0
+      max_yaw_rate: 20.0
+      odom_frame: odom
+    limits:
+      a_max: 0.0
+      a_min: 0.0
+      alpha_max: 0.0
+      alpha_min: 0.0
+      v_max: 0.7
+      w_max: 3.141592653589793
+    reference_timeout: 0.5
+    tangent:
+      b: 10.0
+      zeta: 0.707
 mrac_compensator:
   ros__parameters:
+    control_period: 0.02
+    enable_stamped_cmd_vel: false
+    frame_id: base_footprint
+    input:
+      base_frame: ''
+      future_tolerance: 1.0
+      jump_distance: 0.2
+      jump_yaw: 0.5
+      max_position: 10000.0
+      max_speed: 10.0
+      max_yaw_rate: 20.0
+      odom_frame: odom
+      suspect_hold: 2.0
+    input_timeout: 0.3
+    limits:
+      a_max: 0.0
+      a_min: 0.0
+      alpha_max: 0.0
+      alpha_min: 0.0
+      v_max: 0.7
+      w_max: 3.141592653589793
     mode: mrac
-    # encoder velocities are means over the 20 ms period: (1 + exp(-a_m dt)) / 2 with a_m = 20
-    feedforward: 0.835
+    mrac:
+      a_m: [20.0, 20.0]
+      b_m: [0.0, 0.0]
+      dead_zone: 0.0
+      delta_max: [2.0, 1.0, 1.0, 2.0, 2.0, 1.0, 1.0, 2.0]
+      # encoder velocities are means over the 20 ms period: (1 + exp(-a_m dt)) / 2, a_m = 20
+      feedforward: 0.835
+      freeze_on_saturation: true
+      gamma: [1000.0, 1000.0, 1000.0, 1000.0, 1000.0, 1000.0, 1000.0, 1000.0]
+      indirect: true
+      normalize: true
+      q: [1.0, 1.0]
+      sigma: 0.2
     rls:
+      coupling_max: 0.5
       delay_steps: 1  # the Kobuki executes a command from the next 20 ms packet on
-      error_dead_zone: [0.005, 0.01]  # ~3x the encoder / gyro noise
+      error_dead_zone: [0.005, 0.01]
+      forgetting: 0.995
+      gain_max: 5.0
+      gain_min: 0.2
+      min_regressor: 0.02
+      offset_max: 0.0
+      p0: 1.0
+      p_max: 10.0
+      tau_max: 5.0
+      tau_min: 0.02
+    theta0: [0.325, 0.2, 0.0, 1.0, 0.0, 1.0]
+fake_kobuki:
+  ros__parameters:
+    accel_limiter: false
+    base_frame: base_footprint
+    command_delay: 1
+    command_encoding: true
+    command_timeout: 0.6
+    control_period: 0.02
+    disturbances:
+      dv: [0.0]
+      dw: [0.0]
+      time: [-1.0]
+    enable_stamped_cmd_vel: false
+    encoders: true
+    gyro: true
+    gyro_bias: 0.001
+    gyro_noise: 0.002
+    limits:
+      a_max: 0.0
+      a_min: 0.0
+      alpha_max: 0.0
+      alpha_min: 0.0
+      v_max: 0.7
+      w_max: 3.141592653589793
+    lockstep: false
+    lockstep_autostart: true
+    lockstep_subscribers: 2
+    lockstep_timeout: 1.0
+    odom_frame: odom
+    seed: 0
+    start_pose: [0.0, 0.0, 1.1071487177940904]
+    theta: [0.25, 0.25, 0.0, 1.0, 0.0, 1.0]
+    theta_change:
+      theta: [0.25, 0.25, 0.0, 1.0, 0.0, 1.0]
+      time: -1.0
+    velocity_noise: [0.0, 0.0]
+    wheel_left_joint_name: wheel_left_joint
+    wheel_right_joint_name: wheel_right_joint

@@ -1,52 +1,109 @@
 # Copyright 2026 The kobuki_mrac authors
 # Licensed under the Apache License, Version 2.0 (see LICENSE).
 #
-# The chain on a real Kobuki / TurtleBot 2 driven by kobuki_node (no fake_kobuki). kobuki_node
-# publishes `odom` and subscribes geometry_msgs/Twist on `commands/velocity` (the Jazzy port:
-# `cmd_vel`): remap the compensator's output when needed,
+# The TurtleBot2 preset: the chain on a real Kobuki driven by kobuki_node (no fake_kobuki),
+# every value in force stated (the nodes take nothing else: no scenario, no hidden default).
+# kobuki_node publishes `odom` and subscribes geometry_msgs/Twist on `commands/velocity` (the
+# Jazzy port: `cmd_vel`); launch/turtlebot2.launch.xml remaps the compensator's output:
 #
-#   ros2 run kobuki_mrac mrac_compensator --ros-args --params-file config/turtlebot2.yaml \
-#       -r cmd_vel:=commands/velocity
+#   ros2 launch kobuki_mrac turtlebot2.launch.xml
 #
-# Clear the floor: 0.75 m figure eight (1.5 m x 1.5 m), one lap after a 5 s wait.
-/**:
-  ros__parameters:
-    scenario: kobuki-eight
-    limits: kobuki  # 0.7 m/s, pi rad/s
-
+# Conservative gains for a first run on hardware (a slower reference model, 10x less
+# adaptation gain, a dead zone at the encoder noise level, more leakage). Heading: kobuki_node
+# takes yaw and yaw rate from the gyro, which is what the kinematic law and the w channel use.
 trajectory_generator:
   ros__parameters:
-    start_delay: 5.0
-    laps: 1
     autostart: true
-
+    control_period: 0.02
+    frame_id: odom
+    laps: 1  # one lap of the 1.5 m x 1.5 m figure eight, then rest
+    lemniscate:
+      amplitude: 0.75
+      cx: 0.0
+      cy: 0.0
+      period_s: 20.0
+    path_step: 0.1
+    preview: 0.1
+    start_delay: 5.0  # at rest for 5 s after the start: clear the floor
+    trajectory: lemniscate
 kinematic_controller:
   ros__parameters:
+    control_period: 0.02
     controller: tangent
+    dfl:
+      kd: 4.0
+      kp: 4.0
+      velocity_source: measured
+      xi_min: 0.05
+    input:
+      base_frame: ''
+      future_tolerance: 1.0
+      jump_distance: 0.2
+      jump_yaw: 0.5
+      max_position: 10000.0
+      max_speed: 10.0
+      max_yaw_rate: 20.0
+      odom_frame: odom
+    limits:
+      a_max: 0.0
+      a_min: 0.0
+      alpha_max: 0.0
+      alpha_min: 0.0
+      v_max: 0.7  # the Kobuki limits
+      w_max: 3.141592653589793
     reference_timeout: 0.5
-
+    tangent:
+      b: 10.0
+      zeta: 0.707
 mrac_compensator:
   ros__parameters:
+    control_period: 0.02
+    enable_stamped_cmd_vel: false  # kobuki_node takes geometry_msgs/Twist
+    frame_id: base_footprint
+    input:
+      base_frame: ''
+      future_tolerance: 1.0
+      jump_distance: 0.2
+      jump_yaw: 0.5
+      max_position: 10000.0
+      max_speed: 10.0
+      max_yaw_rate: 20.0
+      odom_frame: odom
+      suspect_hold: 2.0
+    input_timeout: 0.3  # well under kobuki_node's 0.6 s command timeout
+    limits:
+      a_max: 0.0
+      a_min: 0.0
+      alpha_max: 0.0
+      alpha_min: 0.0
+      v_max: 0.7  # the Kobuki limits
+      w_max: 3.141592653589793
     mode: mrac
-    use_stamped: false  # kobuki_node takes Twist
-    theta0_set: kobuki_nominal  # no identified set for a Kobuki: identify yours (kobuki_mrac tune)
-    input_timeout: 0.3  # well under kobuki_node's 0.6 s
-    # conservative gains for a first run on hardware: a slower reference model (a_m = 10 1/s;
-    # with the feedforward below it lags u_c by half a period),
-    # 10x less adaptation gain than the simulation default, a dead zone at the encoder noise
-    # level (one tick per 20 ms is 4.3 mm/s) and more leakage
-    a_m: [10.0, 10.0]
-    gamma: [100.0, 100.0, 100.0, 100.0, 100.0, 100.0, 100.0, 100.0]
-    dead_zone: 0.005
-    sigma: 0.5
-    # kobuki_node's velocities are encoder means over the 20 ms period (half a period late):
-    # feedforward = (1 + exp(-a_m dt)) / 2 makes the base itself move without lag
-    feedforward: 0.909
-    # heading: kobuki_node's odom takes yaw and yaw rate from the gyro, which is what the
-    # kinematic law and the w channel use; nothing to configure here
+    mrac:
+      a_m: [10.0, 10.0]  # a slower reference model than the simulation's 20 1/s
+      b_m: [0.0, 0.0]
+      dead_zone: 0.005  # one encoder tick per 20 ms is 4.3 mm/s
+      delta_max: [2.0, 1.0, 1.0, 2.0, 2.0, 1.0, 1.0, 2.0]
+      feedforward: 0.909  # (1 + exp(-a_m dt)) / 2: encoder means lag half a period
+      freeze_on_saturation: true
+      # 10x less adaptation gain than the simulation default
+      gamma: [100.0, 100.0, 100.0, 100.0, 100.0, 100.0, 100.0, 100.0]
+      indirect: true
+      normalize: true
+      q: [1.0, 1.0]
+      sigma: 0.5  # more leakage
     rls:
+      coupling_max: 0.5
       delay_steps: 1  # the base executes a command one 20 ms packet later
-      forgetting: 0.998
-      # one encoder tick per 20 ms is 4.3 mm/s; gyro noise ~0.002 rad/s: no update inside 3x
-      # the noise, so a long non-exciting run cannot drag the estimate
-      error_dead_zone: [0.005, 0.01]
+      error_dead_zone: [0.005, 0.01]  # ~3x the encoder / gyro noise
+      forgetting: 0.998  # a long non-exciting run cannot drag the estimate
+      gain_max: 5.0
+      gain_min: 0.2
+      min_regressor: 0.02
+      offset_max: 0.0
+      p0: 1.0
+      p_max: 10.0
+      tau_max: 5.0
+      tau_min: 0.02
+    # the nominal Kobuki: identify yours with `kobuki_mrac tune BAG`
+    theta0: [0.25, 0.25, 0.0, 1.0, 0.0, 1.0]

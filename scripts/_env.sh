@@ -93,6 +93,8 @@ _kobuki_mrac_setup() {
     fi
     _kobuki_mrac_pip "${venv}" "${log}" -r "${root}/scripts/requirements.txt" || return 1
     _kobuki_mrac_pip "${venv}" "${log}" --no-deps --no-build-isolation -e "${root}" || return 1
+    # colcon crawls the checkout for packages: the venv's ROS wheels ship package.xml files
+    : >"${venv}/COLCON_IGNORE"
     echo "${want}" >"${stamp}"
 }
 

@@ -417,11 +417,12 @@ def test_fake_base_survives_garbage_commands(ctx):  # noqa: F811
     from geometry_msgs.msg import Twist
     from rclpy.node import Node
     from rclpy.parameter import Parameter
-    from test_nodes_ros import _executor, _spin_until
+    from test_nodes_ros import _executor, _kobuki, _spin_until
 
     from kobuki_mrac.nodes.fake_kobuki import FakeKobuki
     # every Kobuki effect, the int16 encoding among them (1e308 would overflow it)
-    base = FakeKobuki(context=ctx, parameter_overrides=[Parameter('effects', value='kobuki')])
+    base = FakeKobuki(context=ctx, parameter_overrides=[Parameter(k, value=v)
+                                                        for k, v in _kobuki().items()])
     h = Node('harness', context=ctx)
     pub = h.create_publisher(Twist, 'cmd_vel', 10)
     ex = _executor(ctx, base, h)

@@ -24,25 +24,27 @@ is read-only; and each is then probed with a value outside what it allows.
 import math
 
 import pytest
-from test_nodes_ros import _executor, _spin_until, ctx  # noqa: F401 (ctx: the fixture)
+from test_nodes_ros import _executor, _kobuki, _spin_until, ctx  # noqa: F401 (ctx: fixture)
 
 pytestmark = pytest.mark.ros
 
 #: parameters that fix what a node is (its structure): read-only
 STRUCTURAL = {
-    'trajectory_generator': ['scenario', 'trajectory', 'circle.radius', 'lemniscate.period_s',
+    'trajectory_generator': ['trajectory', 'lemniscate.amplitude', 'lemniscate.period_s',
                              'control_period', 'preview', 'autostart', 'frame_id',
                              'path_step'],
-    'kinematic_controller': ['scenario', 'limits', 'controller', 'dfl.velocity_source',
-                             'v_max', 'w_max', 'control_period', 'input.odom_frame',
-                             'input.base_frame'],
-    'mrac_compensator': ['scenario', 'theta0_set', 'limits', 'use_stamped', 'theta0', 'v_max',
-                         'w_max', 'control_period', 'input.odom_frame', 'input.base_frame'],
-    'fake_kobuki': ['scenario', 'theta_set', 'effects', 'limits', 'schedule', 'disturbances',
-                    'theta_change_time', 'theta_change', 'disturbance_time', 'disturbance',
-                    'seed', 'start_pose', 'control_period', 'v_max', 'w_max', 'use_stamped',
-                    'lockstep', 'lockstep_autostart', 'lockstep_subscribers', 'odom_frame',
-                    'base_frame', 'wheel_left_joint_name', 'wheel_right_joint_name'],
+    'kinematic_controller': ['controller', 'dfl.velocity_source', 'limits.v_max',
+                             'limits.w_max', 'limits.a_max', 'control_period',
+                             'input.odom_frame', 'input.base_frame'],
+    'mrac_compensator': ['enable_stamped_cmd_vel', 'frame_id', 'theta0', 'limits.v_max',
+                         'limits.w_max', 'limits.alpha_min', 'control_period',
+                         'input.odom_frame', 'input.base_frame'],
+    'fake_kobuki': ['theta_change.time', 'theta_change.theta', 'disturbances.time',
+                    'disturbances.dv', 'disturbances.dw', 'seed', 'start_pose',
+                    'control_period', 'limits.v_max', 'limits.w_max', 'limits.a_min',
+                    'enable_stamped_cmd_vel', 'lockstep', 'lockstep_autostart',
+                    'lockstep_subscribers', 'odom_frame', 'base_frame',
+                    'wheel_left_joint_name', 'wheel_right_joint_name'],
 }
 
 
@@ -106,7 +108,8 @@ def test_every_parameter_is_bounded_and_a_value_outside_is_rejected(nodes):
             if p.type_ == Parameter.Type.STRING and not d.read_only:
                 assert 'one of' in d.additional_constraints, what
             if p.type_ == Parameter.Type.DOUBLE_ARRAY:
-                assert f'{len(p.value)} values' in d.additional_constraints, what
+                assert (f'{len(p.value)} values' in d.additional_constraints
+                        or 'one or more values' in d.additional_constraints), what
             if name in ('use_sim_time', 'start_type_description_service'):
                 continue  # rclpy's own
             before = node.get_parameter(name).value
@@ -136,10 +139,10 @@ def test_structural_parameters_are_read_only(nodes):
 
 
 @pytest.mark.parametrize('node_name, batch, expect', [
-    ('kinematic_controller', {'b': 5.0, 'zeta': 0.0}, 'zeta'),
-    ('mrac_compensator', {'sigma': 0.5, 'a_m': [0.0, 20.0]}, 'a_m'),
-    ('mrac_compensator', {'sigma': 0.5, 'rls.tau_min': 6.0}, 'min < max'),
-    ('mrac_compensator', {'dead_zone': 0.01, 'gamma': [1.0] * 7}, 'gamma'),
+    ('kinematic_controller', {'tangent.b': 5.0, 'tangent.zeta': 0.0}, 'zeta'),
+    ('mrac_compensator', {'mrac.sigma': 0.5, 'mrac.a_m': [0.0, 20.0]}, 'a_m'),
+    ('mrac_compensator', {'mrac.sigma': 0.5, 'rls.tau_min': 6.0}, 'min < max'),
+    ('mrac_compensator', {'mrac.dead_zone': 0.01, 'mrac.gamma': [1.0] * 7}, 'gamma'),
     ('mrac_compensator', {'mode': 'fixed', 'input.jump_distance': 1000.0}, 'jump_distance'),
     ('fake_kobuki', {'gyro_noise': 0.01, 'theta': [0.25, -0.25, 0.0, 1.0, 0.0, 1.0]},
      'theta2'),
@@ -174,7 +177,7 @@ def _run_chain(ctx, changes=None, at_step=1000, steps=1500):  # noqa: F811
     from kobuki_mrac.nodes.chain import build_chain, wait_connected
     from kobuki_mrac.nodes.convert import stamp_to_ns
     chain = build_chain('kobuki-eight', 'mrac', seed=2, record=False, context=ctx,
-                        overrides={'fake_kobuki': {'effects': 'kobuki',
+                        overrides={'fake_kobuki': {**_kobuki(),
                                                    'velocity_noise': [0.005, 0.01]},
                                    'mrac_compensator': {'rls.delay_steps': 1}})
     h = Node('harness', context=ctx)
@@ -203,9 +206,10 @@ def _run_chain(ctx, changes=None, at_step=1000, steps=1500):  # noqa: F811
 
 def test_changing_gains_while_running_is_smooth(ctx):  # noqa: F811
     changes = {
-        'controller': {'zeta': 1.0, 'b': 15.0},
-        'compensator': {'a_m': [10.0, 10.0], 'gamma': [100.0] * 8, 'sigma': 0.5,
-                        'dead_zone': 0.005, 'feedforward': 0.5, 'rls.forgetting': 0.99},
+        'controller': {'tangent.zeta': 1.0, 'tangent.b': 15.0},
+        'compensator': {'mrac.a_m': [10.0, 10.0], 'mrac.gamma': [100.0] * 8, 'mrac.sigma': 0.5,
+                        'mrac.dead_zone': 0.005, 'mrac.feedforward': 0.5,
+                        'rls.forgetting': 0.99},
     }
     ref = _run_chain(ctx)
     new = _run_chain(ctx, changes)

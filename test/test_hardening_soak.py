@@ -122,13 +122,14 @@ def test_one_hour_core_soak_stays_in_the_projection_sets():
 def test_lockstep_chain_soak_memory_flat_and_no_warning_storm(ctx):  # noqa: F811
     from geometry_msgs.msg import TwistStamped
     from rclpy.node import Node
-    from test_nodes_ros import _executor, _spin_until
+    from test_nodes_ros import _executor, _kobuki, _spin_until
 
     from kobuki_mrac.nodes.chain import build_chain, wait_connected
     steps, warm = 12000, 500
     chain = build_chain('kobuki-circle', 'mrac', seed=3, record=False, context=ctx, overrides={
-        'fake_kobuki': {'effects': 'kobuki', 'velocity_noise': [0.01, 0.02],
-                        'disturbance_time': 60.0, 'disturbance': [-0.05, 0.3]},
+        'fake_kobuki': {**_kobuki(), 'velocity_noise': [0.01, 0.02],
+                        'disturbances.time': [60.0], 'disturbances.dv': [-0.05],
+                        'disturbances.dw': [0.3]},
         'mrac_compensator': {'rls.delay_steps': 1}})
     h = Node('harness', context=ctx)
     seen = {'n': 0, 'bad': 0}

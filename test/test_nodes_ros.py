@@ -29,6 +29,8 @@ import pytest
 pytestmark = pytest.mark.ros
 
 _DOMAIN_ENV = 'ROS_DOMAIN_ID'
+#: the ROS time of a lockstep base's first step [ns] (kobuki_mrac.nodes.fake_kobuki)
+LOCKSTEP_START = 1_000_000_000
 
 
 @pytest.fixture
@@ -67,6 +69,13 @@ def _payload(theta):
                          theta3=F['theta3'], theta5=F['theta5'])
 
 
+def _kobuki():
+    """Return the fake base's parameters of every Kobuki effect."""
+    from kobuki_mrac.core.base import BaseEffects
+    from kobuki_mrac.presets import effects_parameters
+    return effects_parameters(BaseEffects.kobuki())
+
+
 def _run(ctx, duration, **kw):
     from kobuki_mrac.nodes.chain import build_chain, run_chain
     chain = build_chain(context=ctx, **kw)
@@ -81,7 +90,7 @@ def _run(ctx, duration, **kw):
 
 def test_lockstep_runs_are_identical_and_faster_than_real_time(ctx, tmp_path):
     kw = {'scenario': 'kobuki-eight', 'controller': 'mrac', 'seed': 3,
-          'overrides': {'fake_kobuki': {'effects': 'kobuki', 'velocity_noise': [0.01, 0.02]}}}
+          'overrides': {'fake_kobuki': {**_kobuki(), 'velocity_noise': [0.01, 0.02]}}}
     a = _run(ctx, 10.0, **kw)
     b = _run(ctx, 10.0, **kw)
     assert len(a) == len(b) == 501
@@ -103,7 +112,7 @@ def test_chain_over_topics_matches_core_sim(ctx, kinematic, duration):
     from kobuki_mrac.core.sim import SimConfig, simulate
     sc = get_scenario('kobuki-eight')
     tr = _run(ctx, duration, scenario=sc.name, controller='mrac', kinematic=kinematic, seed=1,
-              overrides={'fake_kobuki': {'effects': 'kobuki'}})
+              overrides={'fake_kobuki': _kobuki()})
     ref = simulate(sc, SimConfig(controller='mrac', kinematic=kinematic, duration=duration,
                                  seed=1, effects=BaseEffects.kobuki()))
     assert len(tr) == len(ref)
@@ -121,7 +130,8 @@ def test_mrac_beats_kinematic_only_on_a_pioneer_with_a_payload(ctx):
     from kobuki_mrac.core.metrics import tracking_metrics
     from kobuki_mrac.core.model import theta_set
     payload = [float(x) for x in _payload(theta_set('pioneer3dx')).as_array()]
-    fake = {'theta_set': 'pioneer3dx', 'theta_change_time': 20.0, 'theta_change': payload}
+    fake = {'theta': [float(x) for x in theta_set('pioneer3dx').as_array()],
+            'theta_change.time': 20.0, 'theta_change.theta': payload}
     rms = {}
     for mode in ('mrac', 'kinematic'):
         tr = _run(ctx, 50.0, scenario='kobuki-eight', controller=mode,
@@ -139,6 +149,7 @@ def test_parameters_rejected_with_a_reason_and_gains_applied_while_running(ctx):
     from rclpy.parameter import Parameter
     from rclpy.parameter_client import AsyncParameterClient
 
+    from kobuki_mrac.core.mrac import MracGains
     from kobuki_mrac.nodes.chain import build_chain, wait_connected
     chain = build_chain('kobuki-eight', 'mrac', context=ctx)
     client_node = Node('param_client', context=ctx)
@@ -149,7 +160,7 @@ def test_parameters_rejected_with_a_reason_and_gains_applied_while_running(ctx):
         _spin_until(ex, lambda: chain.base.k >= 100)
         kin, comp, base = chain.controller, chain.compensator, chain.base
 
-        r = kin.set_parameters([Parameter('zeta', value=-1.0)])[0]
+        r = kin.set_parameters([Parameter('tangent.zeta', value=-1.0)])[0]
         assert not r.successful and 'zeta' in r.reason
         r = kin.set_parameters([Parameter('controller', value='dfl')])[0]
         assert not r.successful and 'read-only' in r.reason
@@ -158,11 +169,11 @@ def test_parameters_rejected_with_a_reason_and_gains_applied_while_running(ctx):
         r = base.set_parameters([Parameter('theta', value=[0.25, -0.25, 0.0, 1.0, 0.0, 1.0])])[0]
         assert not r.successful and 'theta2' in r.reason
         # an invalid batch changes nothing, not even its valid members
-        r = comp.set_parameters_atomically([Parameter('sigma', value=0.5),
-                                            Parameter('a_m', value=[20.0, -5.0])])
+        r = comp.set_parameters_atomically([Parameter('mrac.sigma', value=0.5),
+                                            Parameter('mrac.a_m', value=[20.0, -5.0])])
         assert not r.successful and 'a_m' in r.reason
-        assert comp.compensator.gains.sigma == 0.2
-        assert comp.get_parameter('sigma').value == 0.2
+        assert comp.compensator.gains.sigma == MracGains().sigma
+        assert comp.get_parameter('mrac.sigma').value == MracGains().sigma
 
         # the same through the parameter service, as `ros2 param set` does it
         pc = AsyncParameterClient(client_node, 'mrac_compensator')
@@ -173,8 +184,8 @@ def test_parameters_rejected_with_a_reason_and_gains_applied_while_running(ctx):
         assert not res.successful and 'input_timeout' in res.reason
 
         # valid gain changes are applied while the chain runs
-        assert kin.set_parameters([Parameter('zeta', value=1.0)])[0].successful
-        assert comp.set_parameters([Parameter('a_m', value=[10.0, 12.0])])[0].successful
+        assert kin.set_parameters([Parameter('tangent.zeta', value=1.0)])[0].successful
+        assert comp.set_parameters([Parameter('mrac.a_m', value=[10.0, 12.0])])[0].successful
         fut = pc.set_parameters([Parameter('rls.forgetting', value=0.99)])
         _spin_until(ex, fut.done)
         assert fut.result().results[0].successful
@@ -212,7 +223,8 @@ class _Harness:
     def _on_gt(self, msg):
         from kobuki_mrac.nodes.convert import odometry_sample
         o = odometry_sample(msg)
-        self.gt[round(o.stamp_ns * 1e-9, 6)] = o
+        # keyed by the base's own time (a lockstep base starts its clock at LOCKSTEP_START)
+        self.gt[round((o.stamp_ns - LOCKSTEP_START) * 1e-9, 6)] = o
 
 
 def test_fake_base_stops_0_6_s_after_the_last_command(ctx):
@@ -223,7 +235,7 @@ def test_fake_base_stops_0_6_s_after_the_last_command(ctx):
     from kobuki_mrac.nodes.convert import stamp_to_ns
     from kobuki_mrac.nodes.fake_kobuki import FakeKobuki
     base = FakeKobuki(context=ctx, parameter_overrides=[
-        Parameter('scenario', value=''), Parameter('lockstep', value=True),
+        Parameter('lockstep', value=True),
         Parameter('lockstep_autostart', value=False),
         Parameter('lockstep_timeout', value=0.002)])
     h = _Harness(ctx)
@@ -231,7 +243,7 @@ def test_fake_base_stops_0_6_s_after_the_last_command(ctx):
     t_last = 1.0
 
     def answer(msg):
-        if stamp_to_ns(msg.header.stamp) * 1e-9 < t_last - 1e-9:
+        if (stamp_to_ns(msg.header.stamp) - LOCKSTEP_START) * 1e-9 < t_last - 1e-9:
             m = Twist()
             m.linear.x = 0.3
             pub.publish(m)
@@ -405,8 +417,11 @@ def test_trajectory_start_pause_reset_services(ctx):
     h = Node('harness', context=ctx)
     clock = h.create_publisher(Clock, '/clock', 10)
     refs = {}
+    # sample k is stamped (k + 1) periods: a ROS time of zero is a clock not set yet, the grid
+    # starts at the first non-zero time
     h.create_subscription(Odometry, 'trajectory/reference', lambda m: refs.__setitem__(
-        odometry_sample(m).stamp_ns // 20_000_000, odometry_sample(m)), qos.qos_for(qos.REFERENCE))
+        odometry_sample(m).stamp_ns // 20_000_000 - 1, odometry_sample(m)),
+        qos.qos_for(qos.REFERENCE))
     ex = _executor(ctx, gen, h)
 
     def call(srv, cli, req):
@@ -415,7 +430,7 @@ def test_trajectory_start_pause_reset_services(ctx):
         return fut.result()
 
     def tick_to(k):
-        clock.publish(Clock(clock=ns_to_stamp(k * 20_000_000)))
+        clock.publish(Clock(clock=ns_to_stamp((k + 1) * 20_000_000)))
         _spin_until(ex, lambda: k in refs)
     try:
         start = h.create_client(Trigger, 'trajectory/start')
@@ -424,7 +439,8 @@ def test_trajectory_start_pause_reset_services(ctx):
         for c in (start, pause, reset):
             assert c.wait_for_service(timeout_sec=10.0)
         _spin_until(ex, lambda: clock.get_subscription_count() >= 1)
-        for k in range(1, 11):
+        assert not refs  # nothing before the clock is set
+        for k in range(0, 11):
             tick_to(k)
         assert all(refs[k].v == 0.0 for k in range(11))  # waiting for start
         assert call('start', start, Trigger.Request()).success
@@ -456,25 +472,30 @@ def test_trajectory_start_pause_reset_services(ctx):
     ('fake.yaml', {'fake_kobuki': {'encoders': True, 'command_delay': 1},
                    'mrac_compensator': {'rls.delay_steps': 1},
                    'trajectory_generator': {'laps': 3}}),
-    ('turtlebot2.yaml', {'mrac_compensator': {'theta0_set': 'kobuki_nominal', 'v_max': 0.7},
+    ('turtlebot2.yaml', {'mrac_compensator': {'theta0': [0.25, 0.25, 0.0, 1.0, 0.0, 1.0],
+                                              'limits.v_max': 0.7, 'mrac.a_m': [10.0, 10.0]},
                          'trajectory_generator': {'start_delay': 5.0}}),
     ('paper.yaml', {'trajectory_generator': {'trajectory': 'circle', 'circle.radius': 2.0},
-                    'mrac_compensator': {'v_max': math.inf},
+                    'mrac_compensator': {'limits.v_max': math.inf},
                     'fake_kobuki': {'theta': [0.2604, 0.2509, -0.000499, 0.9965, 0.00263,
                                               1.0768]}}),
 ])
-def test_config_files_load_into_the_nodes(name, checks):
+def test_presets_state_every_value_in_force(name, checks):
+    """Each preset names every parameter of its nodes, and the nodes run exactly those."""
     import os
     from pathlib import Path
 
     import rclpy
     from rclpy.context import Context
+    import yaml
 
     from kobuki_mrac.nodes.fake_kobuki import FakeKobuki
     from kobuki_mrac.nodes.kinematic_controller import KinematicControllerNode
     from kobuki_mrac.nodes.mrac_compensator import MracCompensatorNode
     from kobuki_mrac.nodes.trajectory_generator import TrajectoryGenerator
+    from kobuki_mrac.presets import file_parameters
     path = Path(__file__).resolve().parents[1] / 'config' / name
+    data = yaml.safe_load(path.read_text())
     c = Context()
     rclpy.init(context=c, args=['test', '--ros-args', '--params-file', str(path)],
                domain_id=int(os.environ.get(_DOMAIN_ENV, '0')))
@@ -484,6 +505,22 @@ def test_config_files_load_into_the_nodes(name, checks):
                     FakeKobuki):
             n = cls(context=c)
             nodes[n.get_name()] = n
+        for node_name, node in nodes.items():
+            stated = file_parameters(data, node_name)
+            if not stated:
+                assert name == 'turtlebot2.yaml' and node_name == 'fake_kobuki'
+                continue
+            declared = [p for p in node.list_parameters([], 0).names
+                        if not p.startswith('qos_overrides.')
+                        and p not in ('use_sim_time', 'start_type_description_service')]
+            missing = sorted(set(declared) - set(stated))
+            assert not missing, f'{name} does not state {node_name}: {missing}'
+            unknown = sorted(set(stated) - set(declared))
+            assert not unknown, f'{name} sets what {node_name} does not have: {unknown}'
+            for key in declared:
+                got = node.get_parameter(key).value
+                got = list(got) if isinstance(got, (list, tuple)) else got
+                assert got == stated[key], (node_name, key, got, stated[key])
         for node_name, values in checks.items():
             for key, want in values.items():
                 got = nodes[node_name].get_parameter(key).value

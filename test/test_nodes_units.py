@@ -117,26 +117,92 @@ def test_timeline_pause_resume_is_continuous():
     assert tl.tau(210 * period) == pytest.approx(1.2)
 
 
+def _values(specs, scenario_values):
+    vals = {s.name: s.default for s in specs}
+    vals.update({k: v for k, v in scenario_values.items() if k in vals})
+    return vals
+
+
 @pytest.mark.ros
 def test_parameter_builders_follow_the_scenario_and_reject_bad_values():
+    from kobuki_mrac.core.base import BaseEffects
+    from kobuki_mrac.core.scenarios import get_scenario
     from kobuki_mrac.nodes import params
-    sc = params.resolve_scenario('paper-circle')
-    vals = {s.name: s.default for s in params.trajectory_specs(sc)}
+    from kobuki_mrac.presets import scenario_parameters
+    p = scenario_parameters(get_scenario('paper-circle'))
+    kind = p['trajectory_generator']['trajectory']
+    vals = _values(params.trajectory_specs(kind), p['trajectory_generator'])
+    vals['trajectory'] = kind
     cfg = params.build_trajectory(vals)
     assert cfg.kind == 'circle' and cfg.trajectory.radius == 2.0
-    vals = {s.name: s.default for s in params.mrac_specs(sc)}
-    vals.update({'limits': 'scenario'})
-    cfg = params.build_mrac(vals, sc)
+    vals = _values(params.mrac_specs(), p['mrac_compensator'])
+    cfg = params.build_mrac(vals)
     assert math.isinf(cfg.limits.v_max)  # the paper's scenario runs without limits
     assert cfg.gains.b_m_eff == cfg.gains.a_m  # [0, 0] means b_m = a_m
-    vals['a_m'] = [20.0, -1.0]
+    vals['mrac.a_m'] = [20.0, -1.0]
     with pytest.raises(ValueError, match='a_m'):
-        params.build_mrac(vals, sc)
-    sc = params.resolve_scenario('kobuki-payload')
-    vals = {s.name: s.default for s in params.fake_specs(sc, effects_preset='kobuki')}
-    vals['limits'] = 'scenario'
-    cfg = params.build_fake(vals, sc)
+        params.build_mrac(vals)
+    p = scenario_parameters(get_scenario('kobuki-payload'), effects=BaseEffects.kobuki())
+    vals = _values(params.fake_specs(), p['fake_kobuki'])
+    cfg = params.build_fake(vals)
     assert len(cfg.schedule) == 1 and cfg.effects.encoders and cfg.effects.command_delay == 1
     vals['theta'] = [0.25, 0.25, 0.0, -1.0, 0.0, 1.0]
     with pytest.raises(ValueError, match='theta4'):
-        params.build_fake(vals, sc)
+        params.build_fake(vals)
+    p = scenario_parameters(get_scenario('paper-disturbance'))
+    cfg = params.build_fake(_values(params.fake_specs(), p['fake_kobuki']))
+    assert sorted((d.t, d.dv, d.dw) for d in cfg.disturbances) == [(10.0, 0.0, 0.5),
+                                                                    (15.0, 0.5, 0.0)]
+
+
+def test_node_defaults_are_safe_on_a_turtlebot2():
+    """Without a parameter file: the Kobuki limits, the nominal model, one lap after 5 s."""
+    from kobuki_mrac.core.model import KobukiLimits, theta_set
+    from kobuki_mrac.core.mrac import MracGains
+    from kobuki_mrac.core.rls import RlsGains
+    from kobuki_mrac.nodes import params
+    lim = KobukiLimits()
+    for specs in (params.kinematic_specs(), params.mrac_specs(), params.fake_specs()):
+        vals = {s.name: s.default for s in specs}
+        assert params.build_limits(vals) == lim
+        assert 'scenario' not in vals
+    comp = params.build_mrac({s.name: s.default for s in params.mrac_specs()})
+    assert comp.theta0 == theta_set('kobuki_nominal')
+    # one source of truth: the node defaults are the core's dataclass defaults
+    assert comp.gains == MracGains() and comp.rls == RlsGains()
+    gen = {s.name: s.default for s in params.trajectory_specs(params.DEFAULT_TRAJECTORY)}
+    assert gen['laps'] == 1 and gen['start_delay'] >= 5.0
+    traj = params.build_trajectory({**gen, 'trajectory': params.DEFAULT_TRAJECTORY}).trajectory
+    r = [traj.sample(0.01 * k) for k in range(2001)]
+    assert max(abs(s.v) for s in r) <= lim.v_max and max(abs(s.w) for s in r) <= lim.w_max
+
+
+def test_rate_check_says_when_odometry_disagrees_with_the_period():
+    from kobuki_mrac.nodes.sync import RateCheck
+    rc = RateCheck(20_000_000, window=25)
+    for k in range(25):
+        rc.add(k * 20_000_000)
+    assert rc.measured_ns is None  # 24 differences
+    rc.add(25 * 20_000_000)
+    assert rc.measured_ns == 20_000_000 and not rc.disagrees
+    rc = RateCheck(20_000_000, window=25)
+    for k in range(40):
+        rc.add(k * 10_000_000 + (k % 3) * 100_000)  # 100 Hz with jitter
+    assert rc.disagrees and '50.0 Hz' in rc.describe() and ' ms (99' in rc.describe()
+
+
+def test_file_parameters_follow_rcl_node_name_matching():
+    from kobuki_mrac.presets import file_parameters
+    data = {'/**': {'ros__parameters': {'use_sim_time': True, 'rls': {'delay_steps': 1}}},
+            'mrac_compensator': {'ros__parameters': {'mode': 'fixed'}},
+            '/robot/kinematic_controller': {'ros__parameters': {'controller': 'dfl'}},
+            '/**/fake_kobuki': {'ros__parameters': {'seed': 3}},
+            'trajectory_*': {'ros__parameters': {'laps': 2}}}
+    assert file_parameters(data, 'mrac_compensator') == {
+        'use_sim_time': True, 'rls.delay_steps': 1, 'mode': 'fixed'}
+    assert 'controller' not in file_parameters(data, 'kinematic_controller')
+    assert file_parameters(data, 'kinematic_controller', '/robot')['controller'] == 'dfl'
+    assert file_parameters(data, 'fake_kobuki', '/a/b')['seed'] == 3
+    assert file_parameters(data, 'trajectory_generator')['laps'] == 2
+    with pytest.raises(ValueError, match='ros__parameters'):
+        file_parameters({'mrac_compensator': {'mode': 'fixed'}}, 'mrac_compensator')

@@ -367,9 +367,20 @@ def _connections(nodes):
     return pending
 
 
+def _clock_pending(chain):
+    """Return the nodes on ``use_sim_time`` whose clock is not set yet (lockstep)."""
+    if chain.base is None or not chain.base.lockstep:
+        return []
+    return [n.get_name() for n in chain.nodes if n is not chain.base
+            and n.get_parameter('use_sim_time').value and n.get_clock().now().nanoseconds == 0]
+
+
 def wait_connected(chain, executor, timeout=10.0):
     """
     Spin until every publisher of the chain sees every chain subscription of its topic.
+
+    In lockstep also until every node on ``use_sim_time`` has its clock set (the base holds
+    ``/clock`` at its start time before the first step), so that no input looks a second old.
 
     Raises
     ------
@@ -379,7 +390,7 @@ def wait_connected(chain, executor, timeout=10.0):
     """
     deadline = time.monotonic() + timeout
     while True:
-        pending = _connections(chain.nodes)
+        pending = _connections(chain.nodes) + _clock_pending(chain)
         if not pending:
             return
         if time.monotonic() > deadline:

@@ -46,8 +46,9 @@ is counted (diagnostics, throttled warning) and makes that run non-deterministic
 waits until ``lockstep_subscribers`` subscribers see ``odom`` and ``cmd_vel`` has a publisher
 (``lockstep_autostart``), or until :meth:`FakeKobuki.start` is called (the chain does that once
 every connection in the process is matched). Simulated time starts at :data:`LOCKSTEP_START`
-(1 s, so that the first odometry carries a valid, non-zero stamp); the base's own time (the
-plant change and disturbance times) counts from there.
+(1 s, so that the first odometry carries a valid, non-zero stamp; ``/clock`` holds that time
+until the first step); the base's own time (the plant change and disturbance times) counts
+from there.
 
 Free running on ``use_sim_time``, the base waits for the clock to be set (a non-zero ROS time)
 before its first odometry, for the same reason.
@@ -85,6 +86,8 @@ _THROTTLE = 2.0
 _JUMP_NS = 1_000_000_000
 #: wall-clock period of the lockstep supervisor timer [s]
 _LOCKSTEP_POLL = 0.005
+#: polls the chain must stay connected before an autostart (0.1 s)
+_READY_POLLS = 20
 #: ROS time of the first lockstep step [ns]: a zero stamp means "no stamp" to ROS tools
 LOCKSTEP_START = 1_000_000_000
 
@@ -154,6 +157,7 @@ class FakeKobuki(Node):
         self.started = False
         self.finished = False
         self._waiting = False
+        self._ready_polls = 0
         self._wait_start = 0.0
         self._max_steps = None
         self._wall_start = None
@@ -303,9 +307,15 @@ class FakeKobuki(Node):
     def _on_lockstep_poll(self):
         v = self._params.values
         if not self.started:
-            if v['lockstep_autostart'] and \
-                    self._odom_pub.get_subscription_count() >= v['lockstep_subscribers'] and \
-                    self._cmd_sub.get_publisher_count() >= 1:
+            # hold the chain's clock at the start time, so that it is set before step 0 (a
+            # jump from 0 at step 0 would look like a silence of a second to the watchdogs)
+            self._clock_pub.publish(ClockMsg(clock=ns_to_stamp(self.stamp_ns)))
+            ready = v['lockstep_autostart'] and \
+                self._odom_pub.get_subscription_count() >= v['lockstep_subscribers'] and \
+                self._cmd_sub.get_publisher_count() >= 1
+            # connected for a while: the chain has had the start time on /clock
+            self._ready_polls = self._ready_polls + 1 if ready else 0
+            if self._ready_polls >= _READY_POLLS:
                 self.get_logger().info('lockstep: chain connected, starting')
                 self.start()
             return
