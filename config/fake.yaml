@@ -10,7 +10,7 @@
 #
 # Lockstep (deterministic, faster than real time): `kobuki_mrac bringup --lockstep`, or set
 # `lockstep: true` on fake_kobuki and `use_sim_time: true` on the other three.
-trajectory_generator:
+/**/trajectory_generator:
   ros__parameters:
     autostart: true
     control_period: 0.02
@@ -25,7 +25,7 @@ trajectory_generator:
     preview: 0.1
     start_delay: 2.0
     trajectory: lemniscate
-kinematic_controller:
+/**/kinematic_controller:
   ros__parameters:
     control_period: 0.02
     controller: tangent
@@ -54,7 +54,7 @@ kinematic_controller:
     tangent:
       b: 10.0
       zeta: 0.707
-mrac_compensator:
+/**/mrac_compensator:
   ros__parameters:
     control_period: 0.02
     enable_stamped_cmd_vel: false
@@ -105,7 +105,7 @@ mrac_compensator:
       tau_max: 5.0
       tau_min: 0.02
     theta0: [0.325, 0.2, 0.0, 1.0, 0.0, 1.0]
-fake_kobuki:
+/**/fake_kobuki:
   ros__parameters:
     accel_limiter: false
     base_frame: base_footprint

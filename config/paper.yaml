@@ -6,7 +6,7 @@
 # base, every value in force stated. Beyond a Kobuki's 0.7 m/s: simulation only. The second run
 # (step disturbances of 0.5 on v_ref at 15 s and on w_ref at 10 s): on fake_kobuki
 # `disturbances: {time: [15.0, 10.0], dv: [0.5, 0.0], dw: [0.0, 0.5]}`.
-trajectory_generator:
+/**/trajectory_generator:
   ros__parameters:
     autostart: true
     circle:
@@ -22,7 +22,7 @@ trajectory_generator:
     preview: 0.1
     start_delay: 0.0
     trajectory: circle
-kinematic_controller:
+/**/kinematic_controller:
   ros__parameters:
     control_period: 0.02
     controller: tangent
@@ -51,7 +51,7 @@ kinematic_controller:
     tangent:
       b: 10.0
       zeta: 0.707
-mrac_compensator:
+/**/mrac_compensator:
   ros__parameters:
     control_period: 0.02
     enable_stamped_cmd_vel: false
@@ -101,7 +101,7 @@ mrac_compensator:
       tau_max: 5.0
       tau_min: 0.02
     theta0: [0.25, 0.25, 0.0, 1.0, 0.0, 1.0]
-fake_kobuki:
+/**/fake_kobuki:
   ros__parameters:
     accel_limiter: false
     base_frame: base_footprint

@@ -11,7 +11,7 @@
 # Conservative gains for a first run on hardware (a slower reference model, 10x less
 # adaptation gain, a dead zone at the encoder noise level, more leakage). Heading: kobuki_node
 # takes yaw and yaw rate from the gyro, which is what the kinematic law and the w channel use.
-trajectory_generator:
+/**/trajectory_generator:
   ros__parameters:
     autostart: true
     control_period: 0.02
@@ -26,7 +26,7 @@ trajectory_generator:
     preview: 0.1
     start_delay: 5.0  # at rest for 5 s after the start: clear the floor
     trajectory: lemniscate
-kinematic_controller:
+/**/kinematic_controller:
   ros__parameters:
     control_period: 0.02
     controller: tangent
@@ -55,7 +55,7 @@ kinematic_controller:
     tangent:
       b: 10.0
       zeta: 0.707
-mrac_compensator:
+/**/mrac_compensator:
   ros__parameters:
     control_period: 0.02
     enable_stamped_cmd_vel: false  # kobuki_node takes geometry_msgs/Twist
