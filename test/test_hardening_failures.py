@@ -61,6 +61,9 @@ class Processes:
         self.starts = {}
 
     def start(self, name, *args):
+        if name == 'trajectory_generator' and not args:
+            # endless, as the old defaults were (a node started bare drives one lap after 5 s)
+            args = ('--ros-args', '-p', 'laps:=0', '-p', 'start_delay:=1.0')
         n = self.starts[name] = self.starts.get(name, 0) + 1
         log = self.logs[name] = open(self.tmp_path / f'{name}.{n}.log', 'w')
         self.procs[name] = subprocess.Popen(

@@ -163,7 +163,8 @@ def test_an_invalid_batch_is_rejected_with_a_reason_and_changes_nothing(
         [list(x) if isinstance(x, (list, tuple)) else x for x in before]
     assert getattr(node, 'config', getattr(node, '_cfg', None)) is config
     # the valid members alone are accepted
-    valid = [Parameter(k, value=v) for k, v in batch.items() if k not in r.reason
+    valid = [Parameter(k, value=v) for k, v in batch.items()
+             if k.split('.')[-1] not in r.reason
              and not (k == 'rls.tau_min' or (k == 'theta' and expect == 'theta2'))]
     assert node.set_parameters_atomically(valid).successful
 

@@ -228,6 +228,7 @@ def test_chain_stops_while_the_generator_hangs_and_converges_after(ctx):  # noqa
 
     from kobuki_mrac.nodes.chain import build_chain, wait_connected
     from kobuki_mrac.nodes.convert import odometry_sample, stamp_to_ns
+    from kobuki_mrac.nodes.fake_kobuki import LOCKSTEP_START
     chain = build_chain('kobuki-eight', 'mrac', record=False, context=ctx,
                         overrides={'fake_kobuki': {'lockstep_timeout': 0.005}})
     h = Node('harness', context=ctx)
@@ -248,7 +249,9 @@ def test_chain_stops_while_the_generator_hangs_and_converges_after(ctx):  # noqa
         ex.remove_node(gen)
         t0 = base.sim_time
         _spin_until(ex, lambda: base.sim_time >= t0 + 3.0, timeout=60.0)
-        stale = [(s, v, w) for s, v, w in cmds if (t0 + 0.5) * 1e9 <= s <= (t0 + 3.0) * 1e9]
+        # stamps are ROS times: the base's own time plus its start time
+        stale = [(s, v, w) for s, v, w in cmds
+                 if (t0 + 0.5) * 1e9 <= s - LOCKSTEP_START <= (t0 + 3.0) * 1e9]
         assert stale and all((v, w) == (0.0, 0.0) for _, v, w in stale)
         # zeros at the control rate: one per period over the last 2.5 s (stamps on the grid)
         assert len({s for s, _, _ in stale}) >= 0.95 * 2.5 / 0.02
@@ -259,7 +262,7 @@ def test_chain_stops_while_the_generator_hangs_and_converges_after(ctx):  # noqa
         _spin_until(ex, lambda: base.sim_time >= t1 + 15.0, timeout=120.0)
         assert not comp.compensator.frozen
         assert gen.counters.get('clock_jumps', 0) == 1  # re-anchored, trajectory continued
-        late = [e for s, e in err.items() if s >= (t1 + 10.0) * 1e9]
+        late = [e for s, e in err.items() if s - LOCKSTEP_START >= (t1 + 10.0) * 1e9]
         assert late and max(late) < 0.02, max(late)
         lim = comp.config.limits
         assert all(lim.within(v, w) for _, v, w in cmds)

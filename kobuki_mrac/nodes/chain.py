@@ -73,6 +73,8 @@ __all__ = ['Chain', 'TraceRecorder', 'build_chain', 'chain_parameters', 'wait_co
 
 NODE_KEYS = ('trajectory_generator', 'kinematic_controller', 'mrac_compensator', 'fake_kobuki')
 _IGNORED_TOPICS = ('/rosout', '/parameter_events')
+#: wall time the lockstep chain spins on its start time before the first step [s]
+_SETTLE = 0.2
 
 
 def _record_qos(durability=DurabilityPolicy.VOLATILE):
@@ -392,6 +394,13 @@ def wait_connected(chain, executor, timeout=10.0):
     while True:
         pending = _connections(chain.nodes) + _clock_pending(chain)
         if not pending:
+            if chain.base is not None and chain.base.lockstep:
+                # the clocks just went from unset to the start time: let the timers due at
+                # that time run (the generator anchors its grid and publishes its first
+                # samples, the watchdogs see nothing yet) before the first odometry
+                settle = time.monotonic() + _SETTLE
+                while time.monotonic() < settle:
+                    executor.spin_once(timeout_sec=0.01)
             return
         if time.monotonic() > deadline:
             raise TimeoutError(f'chain not connected after {timeout} s: {pending}')
