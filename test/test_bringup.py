@@ -140,3 +140,87 @@ def test_replay_reproduces_the_chain_from_its_own_bag(recorded, tmp_path):
     s = res['summary']
     # the replay runs the same core code on the same inputs: rounding only (measured ~1e-14)
     assert s['rms_diff_v'] < 1e-9 and s['rms_diff_w'] < 1e-9, s
+
+
+# ------------------------------------------------------------------ precedence
+
+
+def _opts(argv):
+    from kobuki_mrac.bringup import _check_args, _parser
+    opts = _parser().parse_args(argv)
+    return opts, _check_args(opts)
+
+
+def _write_params(path, node, key, value):
+    params = value
+    for part in reversed(key.split('.')):
+        params = {part: params}
+    path.write_text(yaml.safe_dump({f'/**/{node}': {'ros__parameters': params}}))
+    return str(path)
+
+
+@pytest.mark.parametrize('flag, node, key, in_file, by_flag', [
+    (['--controller', 'kinematic'], 'mrac_compensator', 'mode', 'fixed', 'kinematic'),
+    (['--kinematic-controller', 'tangent'], 'kinematic_controller', 'controller', 'dfl',
+     'tangent'),
+    (['--seed', '7'], 'fake_kobuki', 'seed', 3, 7),
+    (['--scenario', 'kobuki-circle'], 'trajectory_generator', 'trajectory', 'lemniscate',
+     'circle'),
+    (['--scenario', 'kobuki-eight'], 'trajectory_generator', 'start_delay', 5.0, 0.0),
+    (['--lockstep'], 'mrac_compensator', 'enable_stamped_cmd_vel', False, True),
+    (['--lockstep'], 'kinematic_controller', 'use_sim_time', False, True),
+])
+def test_a_flag_beats_the_params_file_only_when_given(tmp_path, flag, node, key, in_file,
+                                                      by_flag):
+    from kobuki_mrac.bringup import parameters
+    f = _write_params(tmp_path / 'p.yaml', node, key, in_file)
+    opts, sc = _opts(['--params-file', f])
+    assert key not in parameters(opts, sc)[node]  # the file's value is left in force
+    opts, sc = _opts(['--params-file', f] + flag)
+    assert parameters(opts, sc)[node][key] == by_flag
+    opts, sc = _opts(flag)  # no file: ours
+    assert parameters(opts, sc)[node][key] == by_flag
+
+
+@pytest.mark.ros
+def test_params_file_values_are_in_force_in_the_chain(tmp_path):
+    """What the issue saw: `mode: fixed`, `start_delay: 5.0` in the file were overridden."""
+    import os
+
+    import rclpy
+    from rclpy.context import Context
+
+    from kobuki_mrac.bringup import parameters
+    from kobuki_mrac.nodes.chain import build_chain
+    f = tmp_path / 'p.yaml'
+    f.write_text(yaml.safe_dump({
+        '/**/mrac_compensator': {'ros__parameters': {'mode': 'fixed',
+                                                     'rls': {'delay_steps': 1}}},
+        '/**/trajectory_generator': {'ros__parameters': {'start_delay': 5.0}},
+        '/**/fake_kobuki': {'ros__parameters': {'seed': 3}}}))
+    for argv, mode, seed in ((['--params-file', str(f)], 'fixed', 3),
+                             (['--params-file', str(f), '--controller', 'mrac'], 'mrac', 3),
+                             (['--params-file', str(f), '--seed', '9'], 'fixed', 9)):
+        opts, sc = _opts(argv)
+        ctx = Context()
+        rclpy.init(context=ctx, args=['bringup', '--ros-args', '--params-file', str(f)],
+                   domain_id=int(os.environ.get('ROS_DOMAIN_ID', '0')))
+        chain = None
+        try:
+            chain = build_chain(sc, context=ctx, parameters=parameters(opts, sc), record=False)
+            assert chain.compensator.get_parameter('mode').value == mode
+            assert chain.compensator.config.rls.delay_steps == 1
+            assert chain.generator.get_parameter('start_delay').value == 5.0
+            assert chain.base.get_parameter('seed').value == seed
+        finally:
+            if chain is not None:
+                chain.destroy()
+            rclpy.try_shutdown(context=ctx)
+
+
+def test_first_odometry_of_the_recorded_bag_has_a_valid_stamp(recorded):
+    from kobuki_mrac.bag.reader import open_bag
+    _, bag = recorded
+    with open_bag(bag) as src:
+        stamps = [m.header.stamp for _, _, _, m in src.messages(['/odom'])]
+    assert stamps and all(s.sec > 0 or s.nanosec > 0 for s in stamps)

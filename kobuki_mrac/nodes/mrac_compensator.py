@@ -407,11 +407,11 @@ class MracCompensatorNode(Node):
             message += '; rejected ' + ', '.join(
                 f'{n} {k}' for k, n in sorted(self._rejected_since_diag.items()))
             self._rejected_since_diag = {}
+        if self._stale_since is not None:
+            level, message = DiagnosticStatus.WARN, 'inputs stale: zero command, base stopped'
         if self._rate.disagrees:
             level = DiagnosticStatus.WARN
             message += '; ' + self._rate.describe()
-        if self._stale_since is not None:
-            level, message = DiagnosticStatus.WARN, 'inputs stale: zero command, base stopped'
         self._n_adapting = self._n_updates = 0
         self._diag_pub.publish(diagnostic_array(now, [(
             f'{self.get_name()}: MRAC compensator', level, message, '', values)]))
