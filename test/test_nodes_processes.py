@@ -124,3 +124,87 @@ def test_a_node_waiting_for_clock_still_stops_and_bad_parameters_fail_cleanly(tm
         stdin=subprocess.DEVNULL)
     assert bad.returncode == 1
     assert "mode = 'bogus' is not one of" in bad.stderr
+
+
+_PROBE = '''
+import os, signal, sys
+from rclpy.node import Node
+from kobuki_mrac.nodes.runner import run
+
+
+class Probe(Node):
+    def __init__(self):
+        super().__init__('sigterm_probe')
+        self.create_timer(0.01, self.tick)
+
+    def tick(self):
+        os.kill(os.getpid(), signal.SIGTERM)  # the handler runs inside this timer callback
+        sum(range(10000))
+
+    def destroy_node(self):
+        print('destroyed', flush=True)
+        super().destroy_node()
+
+
+sys.exit(run(Probe, sys.argv))
+'''
+
+
+def test_sigterm_inside_a_callback_stops_quietly(tmp_path):
+    """What launch and systemd send: no FATAL, no traceback, the node destroyed, exit 0."""
+    probe = tmp_path / 'probe.py'
+    probe.write_text(_PROBE)
+    res = subprocess.run([sys.executable, str(probe)], env=dict(os.environ),
+                         capture_output=True, text=True, timeout=60, stdin=subprocess.DEVNULL)
+    out = res.stdout + res.stderr
+    assert res.returncode == 0, out
+    assert 'destroyed' in res.stdout, out
+    assert 'FATAL' not in out and 'Traceback' not in out and 'KeyboardInterrupt' not in out, out
+
+
+def test_sigterm_stops_the_compensator_after_its_zero_command(tmp_path):
+    import rclpy
+    from geometry_msgs.msg import Twist
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+
+    ns = f'/sigterm_{os.getpid()}'
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=int(os.environ.get('ROS_DOMAIN_ID', '0')))
+    node = Node('listener', namespace=ns, context=ctx)
+    cmds = []
+    node.create_subscription(Twist, 'cmd_vel', lambda m: cmds.append((m.linear.x, m.angular.z)),
+                             100)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    log = tmp_path / 'comp.log'
+    proc = None
+    try:
+        with open(log, 'w') as f:
+            proc = subprocess.Popen(
+                [sys.executable, '-m', 'kobuki_mrac.nodes.mrac_compensator', '--ros-args', '-r',
+                 f'__ns:={ns}'], env=dict(os.environ), stdout=f, stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL)
+        deadline = time.monotonic() + 60.0
+        while node.count_publishers(f'{ns}/cmd_vel') < 1 or 'mode mrac' not in log.read_text():
+            assert proc.poll() is None and time.monotonic() < deadline, log.read_text()
+            ex.spin_once(timeout_sec=0.05)
+        settle = time.monotonic() + 1.0  # discovery both ways before the zero goes out
+        while time.monotonic() < settle:
+            ex.spin_once(timeout_sec=0.05)
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=20) == 0, log.read_text()
+        deadline = time.monotonic() + 5.0
+        while not cmds and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.05)
+        assert cmds == [(0.0, 0.0)]
+        text = log.read_text()
+        assert 'FATAL' not in text and 'Traceback' not in text, text
+    finally:
+        if proc is not None and proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        node.destroy_node()
+        ex.shutdown()
+        rclpy.try_shutdown(context=ctx)
