@@ -97,8 +97,9 @@ def test_tune_gains_on_twin(tmp_path, capsys):
     # a working controller on this twin: well under a centimetre
     assert default < 0.01
     params = yaml.safe_load((out / 'params.yaml').read_text())
-    kin = params['kinematic_controller']['ros__parameters']
-    comp = params['mrac_compensator']['ros__parameters']
+    kin = params['kinematic_controller']['ros__parameters']['tangent']
+    comp = dict(params['mrac_compensator']['ros__parameters'])
+    comp.update(comp.pop('mrac'))  # the node's mrac.* parameters
     b = tune_gains.BOUNDS
     assert b['zeta'][0] <= kin['zeta'] <= b['zeta'][1]
     assert b['b'][0] <= kin['b'] <= b['b'][1]

@@ -40,8 +40,9 @@ Nelder-Mead (bounded) from the defaults, or :func:`scipy.optimize.differential_e
 and the result is the best set evaluated, so it is never worse than the defaults on the twin.
 ``--budget`` caps the number of simulations.
 
-Outputs: ``params.yaml`` (``kinematic_controller``: ``zeta``, ``b``; ``mrac_compensator``:
-``a_m``, ``gamma``, ``rls.forgetting``, ``rls.delay_steps``, ``theta0``), ``report.json`` (the
+Outputs: ``params.yaml`` (``kinematic_controller``: ``tangent.zeta``, ``tangent.b``;
+``mrac_compensator``: ``mrac.a_m``, ``mrac.gamma``, ``rls.forgetting``, ``rls.delay_steps``,
+``theta0``), ``report.json`` (the
 gains, the predicted metrics of the tuned and the default gains, the same on a second noise
 seed, every evaluation, the search settings) and ``search.png``.
 """
@@ -496,10 +497,11 @@ def params_yaml(space, values, twin, source=''):
     """
     import yaml
     kg, mg, rg = space.gains(values, twin.command_delay)
-    comp = {'a_m': [_r(x) for x in mg.a_m], 'gamma': [_r(x) for x in mg.gamma],
+    comp = {'mrac': {'a_m': [_r(x) for x in mg.a_m], 'gamma': [_r(x) for x in mg.gamma]},
             'rls': {'forgetting': _r(rg.forgetting, 8), 'delay_steps': int(rg.delay_steps)},
             'theta0': [_r(x) for x in twin.theta.as_array()]}
-    data = {'kinematic_controller': {'ros__parameters': {'zeta': _r(kg.zeta), 'b': _r(kg.b)}},
+    data = {'kinematic_controller': {'ros__parameters': {
+        'tangent': {'zeta': _r(kg.zeta), 'b': _r(kg.b)}}},
             'mrac_compensator': {'ros__parameters': comp}}
     stamp = datetime.datetime.now().isoformat(timespec='seconds')
     head = f'# Tuned by `kobuki_mrac tune-gains` {source} on {stamp}\n'
