@@ -35,8 +35,8 @@ from kobuki_mrac.core.base import StepDisturbance, ThetaChange
 from kobuki_mrac.core.model import KobukiLimits
 from kobuki_mrac.core.trajectory import Circle, Lemniscate, Line, RoundedSquare
 
-__all__ = ['DEFAULT_SCENARIO', 'NODE_NAMES', 'TRAJECTORY_CLASSES', 'trajectory_kind', 'shape_fields',
-           'trajectory_parameters', 'limits_parameters', 'effects_parameters',
+__all__ = ['DEFAULT_SCENARIO', 'NODE_NAMES', 'TRAJECTORY_CLASSES', 'trajectory_kind',
+           'shape_fields', 'trajectory_parameters', 'limits_parameters', 'effects_parameters',
            'scenario_parameters', 'flatten', 'file_parameters', 'DRIVER_COMMAND_TIMEOUT']
 
 #: the scenario the tools run by default

@@ -28,7 +28,7 @@ and its topics read back). Substitutions other than ``$(var ...)`` and
 import importlib.metadata
 from pathlib import Path
 import re
-import xml.etree.ElementTree as ET
+from xml.etree import ElementTree
 
 import pytest
 
@@ -72,7 +72,7 @@ def parse_launch(path, share=ROOT):
         ``pkg``, ``exec``, ``name``, ``namespace``, ``params_files``, ``params``, ``remaps``.
 
     """
-    root = ET.parse(path).getroot()
+    root = ElementTree.parse(path).getroot()
     assert root.tag == 'launch'
     args = {}
     for a in root.iter('arg'):

@@ -126,7 +126,7 @@ def test_a_node_waiting_for_clock_still_stops_and_bad_parameters_fail_cleanly(tm
     assert "mode = 'bogus' is not one of" in bad.stderr
 
 
-_PROBE = '''
+_PROBE = """
 import os, signal, sys
 from rclpy.node import Node
 from kobuki_mrac.nodes.runner import run
@@ -147,7 +147,7 @@ class Probe(Node):
 
 
 sys.exit(run(Probe, sys.argv))
-'''
+"""
 
 
 def test_sigterm_inside_a_callback_stops_quietly(tmp_path):

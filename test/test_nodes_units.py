@@ -151,8 +151,8 @@ def test_parameter_builders_follow_the_scenario_and_reject_bad_values():
         params.build_fake(vals)
     p = scenario_parameters(get_scenario('paper-disturbance'))
     cfg = params.build_fake(_values(params.fake_specs(), p['fake_kobuki']))
-    assert sorted((d.t, d.dv, d.dw) for d in cfg.disturbances) == [(10.0, 0.0, 0.5),
-                                                                    (15.0, 0.5, 0.0)]
+    steps = sorted((d.t, d.dv, d.dw) for d in cfg.disturbances)
+    assert steps == [(10.0, 0.0, 0.5), (15.0, 0.5, 0.0)]
 
 
 def test_node_defaults_are_safe_on_a_turtlebot2():

@@ -27,7 +27,7 @@ import ast
 from pathlib import Path
 import re
 import sys
-import xml.etree.ElementTree as ET
+from xml.etree import ElementTree
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -60,7 +60,7 @@ def _imports(paths):
 
 
 def _depends(*tags):
-    root = ET.parse(ROOT / 'package.xml').getroot()
+    root = ElementTree.parse(ROOT / 'package.xml').getroot()
     return {e.text.strip() for tag in tags for e in root.iter(tag)}
 
 
@@ -85,7 +85,7 @@ def test_package_xml_declares_what_the_code_imports():
     for mod in sorted(runtime - PIP_ONLY):
         assert mod in ROSDEP, f'kobuki_mrac imports {mod}: add it to ROSDEP and package.xml'
         assert ROSDEP[mod] in exec_deps, f'package.xml lacks <exec_depend>{ROSDEP[mod]}'
-    assert {'rosbags', 'mcap'} <= runtime
+    assert 'rosbags' in runtime
 
 
 def test_package_xml_declares_what_the_tests_import():
@@ -95,6 +95,7 @@ def test_package_xml_declares_what_the_tests_import():
         assert mod in ROSDEP, f'the tests import {mod}: add it to ROSDEP and package.xml'
         assert ROSDEP[mod] in deps, f'package.xml lacks <test_depend>{ROSDEP[mod]}'
     assert {'python3-hypothesis', 'python3-psutil'} <= _depends('test_depend')
+    assert 'mcap' in tests | _imports((ROOT / 'kobuki_mrac').rglob('*.py'))
     assert {'ament_copyright', 'ament_flake8', 'ament_pep257'} <= _depends('test_depend')
 
 

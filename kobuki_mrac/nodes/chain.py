@@ -347,9 +347,9 @@ def build_chain(scenario=DEFAULT_SCENARIO, controller='mrac', kinematic='tangent
             if n is not None:
                 n.destroy_node()
         raise
-    meta = {'scenario': getattr(scenario, 'name', scenario), 'controller': controller, 'kinematic': kinematic,
-            'seed': int(seed), 'lockstep': bool(lockstep), 'stamped': bool(stamped),
-            'overrides': overrides}
+    meta = {'scenario': getattr(scenario, 'name', scenario), 'controller': controller,
+            'kinematic': kinematic, 'seed': int(seed), 'lockstep': bool(lockstep),
+            'stamped': bool(stamped), 'overrides': overrides}
     return Chain(*made, rec, context, meta)
 
 

@@ -567,8 +567,6 @@ _RLS_DOC = {
 }
 
 
-
-
 class MracConfig(NamedTuple):
     """What the compensator node runs."""
 
