@@ -101,13 +101,21 @@ def test_ctrl_c_stops_cleanly_and_keeps_the_outputs(tmp_path):
     import time
     out = tmp_path / 'out'
     env = dict(os.environ, ROS_DOMAIN_ID=str(int(os.environ.get('ROS_DOMAIN_ID', '0')) % 50 + 150))
-    proc = subprocess.Popen([sys.executable, '-m', 'kobuki_mrac.cli', 'bringup', '--duration',
-                             '60', '--out', str(out), '--no-plots'], stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, env=env)
+    log = tmp_path / 'bringup.log'
+    with open(log, 'w') as f:
+        proc = subprocess.Popen([sys.executable, '-m', 'kobuki_mrac.cli', 'bringup',
+                                 '--duration', '60', '--out', str(out), '--no-plots'],
+                                stdout=f, stderr=subprocess.STDOUT, text=True, env=env)
     try:
-        time.sleep(4.0)
+        # SIGINT once the chain runs (a fixed sleep raced the start-up on a loaded machine)
+        deadline = time.monotonic() + 60.0
+        while 'free running at' not in log.read_text():
+            assert proc.poll() is None and time.monotonic() < deadline, log.read_text()
+            time.sleep(0.1)
+        time.sleep(2.0)
         proc.send_signal(signal.SIGINT)
-        text, _ = proc.communicate(timeout=30)
+        proc.wait(timeout=30)
+        text = log.read_text()
     finally:
         if proc.poll() is None:
             proc.kill()
