@@ -79,23 +79,24 @@
       w_max: 3.141592653589793
     mode: mrac
     mrac:
-      a_m: [20.0, 20.0]
+      a_m: [12.0, 12.0]
       b_m: [0.0, 0.0]
       dead_zone: 0.0
       delta_max: [2.0, 1.0, 1.0, 2.0, 2.0, 1.0, 1.0, 2.0]
       # encoder velocities are means over the 20 ms period: (1 + exp(-a_m dt)) / 2, a_m = 20
       feedforward: 0.835
       freeze_on_saturation: true
-      gamma: [1000.0, 1000.0, 1000.0, 1000.0, 1000.0, 1000.0, 1000.0, 1000.0]
+      gamma: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
       indirect: true
       normalize: true
       q: [1.0, 1.0]
       sigma: 0.2
     rls:
       coupling_max: 0.5
-      delay_steps: 1  # the Kobuki executes a command from the next 20 ms packet on
+      delay_max: 3  # the delay is identified online among 0..3 packets
+      delay_steps: 1
       error_dead_zone: [0.005, 0.01]
-      forgetting: 0.995
+      forgetting: 0.999
       gain_max: 5.0
       gain_min: 0.2
       min_regressor: 0.02
@@ -104,9 +105,34 @@
       p_max: 10.0
       tau_max: 5.0
       tau_min: 0.02
+    supervisor:  # the adaptation supervisor (kobuki_mrac/app/supervisor.py)
+      enabled: true
+      window: 2.0
+      chatter_ratio: 40.0
+      tv_floor: [0.1, 0.5]
+      saturation_max: 0.75
+      prediction_error_max: [0.15, 0.35]
+      bound_fraction_max: 0.9
+      recover_time: 5.0
+      recover_time_max: 60.0
+      relapse_window: 10.0
+      max_relapses: 1
+      warmup: 2.0
     theta0: [0.325, 0.2, 0.0, 1.0, 0.0, 1.0]
 /**/fake_kobuki:
   ros__parameters:
+    plant: wheels
+    wheels:  # the wheel-level Kobuki (kobuki_mrac/core/wheels.py); used with plant: wheels
+      battery_voltage: 15.5
+      floor: hard
+      payload: [0.0, 0.0, 0.0]  # mass [kg], x, y [m]
+      payload_change:
+        payload: [0.0, 0.0, 0.0]
+        time: -1.0
+      pid: factory  # the documented gains, proportional-dominant
+      pid_gains: 1.0
+      pid_rate: 100.0
+      speed_filter: 0.01
     accel_limiter: false
     base_frame: base_footprint
     command_delay: 1

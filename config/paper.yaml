@@ -89,6 +89,7 @@
       sigma: 0.2
     rls:
       coupling_max: 0.5
+      delay_max: 0  # the paper's plant has no delay
       delay_steps: 0
       error_dead_zone: [0.0, 0.0]
       forgetting: 0.995
@@ -100,9 +101,34 @@
       p_max: 10.0
       tau_max: 5.0
       tau_min: 0.02
+    supervisor:  # the adaptation supervisor (kobuki_mrac/app/supervisor.py)
+      enabled: false  # the paper's scheme, unsupervised
+      window: 2.0
+      chatter_ratio: 40.0
+      tv_floor: [0.1, 0.5]
+      saturation_max: 0.75
+      prediction_error_max: [0.15, 0.35]
+      bound_fraction_max: 0.9
+      recover_time: 5.0
+      recover_time_max: 60.0
+      relapse_window: 10.0
+      max_relapses: 1
+      warmup: 2.0
     theta0: [0.25, 0.25, 0.0, 1.0, 0.0, 1.0]
 /**/fake_kobuki:
   ros__parameters:
+    plant: theta  # the paper reproduction runs the theta model
+    wheels:  # the wheel-level Kobuki (kobuki_mrac/core/wheels.py); used with plant: wheels
+      battery_voltage: 15.5
+      floor: hard
+      payload: [0.0, 0.0, 0.0]  # mass [kg], x, y [m]
+      payload_change:
+        payload: [0.0, 0.0, 0.0]
+        time: -1.0
+      pid: factory  # the documented gains, proportional-dominant
+      pid_gains: 1.0
+      pid_rate: 100.0
+      speed_filter: 0.01
     accel_limiter: false
     base_frame: base_footprint
     command_delay: 0

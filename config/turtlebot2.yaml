@@ -8,8 +8,9 @@
 #
 #   ros2 launch kobuki_mrac turtlebot2.launch.xml
 #
-# Conservative gains for a first run on hardware (a slower reference model, 10x less
-# adaptation gain, a dead zone at the encoder noise level, more leakage). Heading: kobuki_node
+# Conservative gains for a first run on hardware (a slightly slower reference model than the
+# default, dead zones at the encoder noise level, more leakage; the adaptation gain and the
+# estimator memory are the defaults, measured on the wheel plant). Heading: kobuki_node
 # takes yaw and yaw rate from the gyro, which is what the kinematic law and the w channel use.
 /**/trajectory_generator:
   ros__parameters:
@@ -80,23 +81,24 @@
       w_max: 3.141592653589793
     mode: mrac
     mrac:
-      a_m: [10.0, 10.0]  # a slower reference model than the simulation's 20 1/s
+      a_m: [10.0, 10.0]  # a little slower than the default 12 1/s
       b_m: [0.0, 0.0]
       dead_zone: 0.005  # one encoder tick per 20 ms is 4.3 mm/s
       delta_max: [2.0, 1.0, 1.0, 2.0, 2.0, 1.0, 1.0, 2.0]
       feedforward: 0.909  # (1 + exp(-a_m dt)) / 2: encoder means lag half a period
       freeze_on_saturation: true
-      # 10x less adaptation gain than the simulation default
-      gamma: [100.0, 100.0, 100.0, 100.0, 100.0, 100.0, 100.0, 100.0]
+      # the default: on the wheel plant's robustness family 30 chatters on one member, 100 on most
+      gamma: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
       indirect: true
       normalize: true
       q: [1.0, 1.0]
       sigma: 0.5  # more leakage
     rls:
       coupling_max: 0.5
+      delay_max: 3  # the delay is identified online among 0..3 packets
       delay_steps: 1  # the base executes a command one 20 ms packet later
       error_dead_zone: [0.005, 0.01]  # ~3x the encoder / gyro noise
-      forgetting: 0.998  # a long non-exciting run cannot drag the estimate
+      forgetting: 0.999  # 20 s: a shorter memory follows the closed loop's own correlations
       gain_max: 5.0
       gain_min: 0.2
       min_regressor: 0.02
@@ -105,5 +107,18 @@
       p_max: 10.0
       tau_max: 5.0
       tau_min: 0.02
+    supervisor:  # the adaptation supervisor (kobuki_mrac/app/supervisor.py)
+      enabled: true
+      window: 2.0
+      chatter_ratio: 40.0
+      tv_floor: [0.1, 0.5]
+      saturation_max: 0.75
+      prediction_error_max: [0.15, 0.35]
+      bound_fraction_max: 0.9
+      recover_time: 5.0
+      recover_time_max: 60.0
+      relapse_window: 10.0
+      max_relapses: 1
+      warmup: 2.0
     # the nominal Kobuki: identify yours with `kobuki_mrac tune BAG`
     theta0: [0.25, 0.25, 0.0, 1.0, 0.0, 1.0]

@@ -501,7 +501,7 @@ def build_parser():
                    help='base effects: as the scenario says, none, or every Kobuki effect')
     p.add_argument('--plant', choices=('scenario', 'wheels', 'theta'), default='scenario',
                    help='simulated base: as the scenario says (the wheel plant on the Kobuki '
-                   'scenarios), wheels, or theta (the controller\'s own model)')
+                   'scenarios), wheels, or theta (the model the controller assumes)')
     p.add_argument('--out', required=True, help='output folder')
     p.add_argument('--no-plots', action='store_true', help='skip the figures')
     p.add_argument('--overwrite', action='store_true', help='replace a non-empty --out')

@@ -31,13 +31,19 @@ import dataclasses
 import inspect
 import re
 
+from kobuki_mrac.app.supervisor import SupervisorParams
 from kobuki_mrac.core.base import StepDisturbance, ThetaChange
 from kobuki_mrac.core.model import KobukiLimits
+from kobuki_mrac.core.mrac import MracGains
+from kobuki_mrac.core.rls import RlsGains
 from kobuki_mrac.core.trajectory import Circle, Lemniscate, Line, RoundedSquare
+from kobuki_mrac.core.wheels import floor, Payload, pid_preset, PlantChange, WheelPlant
 
 __all__ = ['DEFAULT_SCENARIO', 'NODE_NAMES', 'TRAJECTORY_CLASSES', 'trajectory_kind',
            'shape_fields', 'trajectory_parameters', 'limits_parameters', 'effects_parameters',
-           'scenario_parameters', 'flatten', 'file_parameters', 'DRIVER_COMMAND_TIMEOUT']
+           'scenario_parameters', 'flatten', 'file_parameters', 'DRIVER_COMMAND_TIMEOUT',
+           'wheel_plant_parameters', 'build_wheel_plant', 'gains_parameters',
+           'gains_from_parameters']
 
 #: the scenario the tools run by default
 DEFAULT_SCENARIO = 'kobuki-eight'
@@ -102,6 +108,102 @@ def effects_parameters(e):
             'velocity_noise': [float(x) for x in e.velocity_noise]}
 
 
+def _payload_list(p):
+    return [float(p.mass), float(p.x), float(p.y)]
+
+
+def build_wheel_plant(values):
+    """
+    Build the fake base's wheel plant and its payload change from its ``wheels.*`` parameters.
+
+    Parameters
+    ----------
+    values : dict
+        ``wheels.battery_voltage``, ``wheels.floor``, ``wheels.pid``, ``wheels.pid_gains``,
+        ``wheels.pid_rate``, ``wheels.speed_filter``, ``wheels.payload`` (mass, x, y) and
+        ``wheels.payload_change.time`` / ``.payload``.
+
+    Returns
+    -------
+    tuple
+        ``(WheelPlant, events)``; the body, motors and gearboxes are the defaults of
+        :mod:`kobuki_mrac.core.wheels`.
+
+    """
+    def payload(vals, name):
+        if len(vals) != 3:
+            raise ValueError(f'{name} needs three values (mass [kg], x [m], y [m]), got {vals}')
+        return Payload(*vals)
+    pid = dataclasses.replace(pid_preset(values['wheels.pid']),
+                              rate=float(values['wheels.pid_rate']),
+                              speed_filter=float(values['wheels.speed_filter']))
+    plant = WheelPlant(floor=floor(values['wheels.floor']), pid=pid,
+                       payload=payload(values['wheels.payload'], 'wheels.payload'),
+                       battery_voltage=float(values['wheels.battery_voltage']))
+    if values['wheels.pid_gains'] != 1.0:
+        plant = plant.scaled(pid_gains=float(values['wheels.pid_gains']))
+    events = ()
+    if values['wheels.payload_change.time'] >= 0.0:
+        events = (PlantChange(values['wheels.payload_change.time'],
+                              payload=payload(values['wheels.payload_change.payload'],
+                                              'wheels.payload_change.payload')),)
+    return plant, events
+
+
+def wheel_plant_parameters(plant, events=()):
+    """
+    Return the fake base's ``wheels.*`` parameters of a wheel plant and its events.
+
+    Parameters
+    ----------
+    plant : WheelPlant
+        The plant.
+    events : sequence
+        At most one :class:`PlantChange` of the payload alone.
+
+    Returns
+    -------
+    dict
+        The parameters (:func:`build_wheel_plant` gives the plant back).
+
+    Raises
+    ------
+    ValueError
+        The plant or its events cannot be stated by those parameters (a fault scenario, a
+        Monte-Carlo body): such runs are for ``sim`` and ``bench``.
+
+    """
+    kind, gains = 'factory', 1.0
+    for k in ('factory', 'integral'):
+        pre = pid_preset(k)
+        g = plant.pid.p / pre.p
+        if dataclasses.replace(pre, p=pre.p * g, i=pre.i * g, d=pre.d * g, rate=plant.pid.rate,
+                               speed_filter=plant.pid.speed_filter) == plant.pid:
+            kind, gains = k, g
+            break
+    out = {'wheels.battery_voltage': float(plant.battery_voltage),
+           'wheels.floor': plant.floor.name, 'wheels.pid': kind, 'wheels.pid_gains': gains,
+           'wheels.pid_rate': float(plant.pid.rate),
+           'wheels.speed_filter': float(plant.pid.speed_filter),
+           'wheels.payload': _payload_list(plant.payload),
+           'wheels.payload_change.time': -1.0,
+           'wheels.payload_change.payload': [0.0, 0.0, 0.0]}
+    changes = list(events)
+    if len(changes) > 1 or any(not isinstance(e, PlantChange) or e.floor is not None
+                               or e.battery_voltage is not None or e.payload is None
+                               for e in changes):
+        raise ValueError('the fake base takes one payload change as its only event; fault '
+                         'scenarios run in `kobuki_mrac sim` and `bench`')
+    if changes:
+        out['wheels.payload_change.time'] = float(changes[0].t)
+        out['wheels.payload_change.payload'] = _payload_list(changes[0].payload)
+    rebuilt, _ = build_wheel_plant(out)
+    if rebuilt != plant:
+        raise ValueError('this wheel plant cannot be stated by the fake base parameters (only '
+                         'battery, floor, PID preset and gains, speed filter and payload are)')
+    return out
+
+
 def _theta(theta):
     return [float(x) for x in theta.as_array()]
 
@@ -146,15 +248,79 @@ def scenario_parameters(scenario, controller='mrac', kinematic='tangent', seed=0
             'disturbances.dw': [float(d.dw) for d in dist] or [0.0],
             'seed': int(seed),
             'start_pose': [float(x) for x in scenario.start_state()[:3]],
-            'control_period': dt, **lim}
+            'control_period': dt, 'plant': scenario.plant, **lim}
+    if scenario.plant == 'wheels':
+        fake.update(wheel_plant_parameters(scenario.wheel_plant, scenario.events))
     return {
         'trajectory_generator': {**trajectory_parameters(scenario.trajectory()),
                                  'control_period': dt, 'start_delay': 0.0, 'laps': 0},
         'kinematic_controller': {'controller': kinematic, 'control_period': dt, **lim},
         'mrac_compensator': {'mode': controller, 'theta0': _theta(scenario.theta0),
-                             'control_period': dt, **lim},
+                             'control_period': dt, 'supervisor.enabled': scenario.supervised,
+                             **gains_parameters(scenario.mrac_gains, scenario.rls_gains), **lim},
         'fake_kobuki': fake,
     }
+
+
+def gains_parameters(mrac_gains=None, rls_gains=None):
+    """
+    Return the ``mrac.*`` and ``rls.*`` parameters of gains that differ from the defaults.
+
+    Parameters
+    ----------
+    mrac_gains : MracGains, optional
+        None: the defaults (nothing to state).
+    rls_gains : RlsGains, optional
+        Likewise.
+
+    Returns
+    -------
+    dict
+        Dotted parameter names to values.
+
+    """
+    out = {}
+    for prefix, g in (('mrac', mrac_gains), ('rls', rls_gains)):
+        if g is None:
+            continue
+        for f in dataclasses.fields(g):
+            val = getattr(g, f.name)
+            if f.name == 'b_m':
+                val = (0.0, 0.0) if val is None else val
+            out[f'{prefix}.{f.name}'] = [float(x) for x in val] if isinstance(val, tuple) \
+                else val
+    return out
+
+
+def gains_from_parameters(values):
+    """
+    Build the compensator's gains from its ``mrac.*``, ``rls.*`` and ``supervisor.*`` values.
+
+    Parameters
+    ----------
+    values : dict
+        Dotted parameter names to values (a node's, or :func:`file_parameters` of a preset).
+
+    Returns
+    -------
+    tuple
+        ``(MracGains, RlsGains, SupervisorParams)``; a field the values do not state keeps
+        its default.
+
+    """
+    def pick(prefix, cls):
+        kw = {}
+        for f in dataclasses.fields(cls):
+            key = f'{prefix}.{f.name}'
+            if key in values:
+                v = values[key]
+                kw[f.name] = tuple(v) if isinstance(v, list) else v
+        return kw
+    mk = pick('mrac', MracGains)
+    if 'b_m' in mk and len(mk['b_m']) == 2 and all(x == 0.0 for x in mk['b_m']):
+        mk['b_m'] = None
+    return MracGains(**mk), RlsGains(**pick('rls', RlsGains)), \
+        SupervisorParams(**pick('supervisor', SupervisorParams))
 
 
 def flatten(params, prefix=''):

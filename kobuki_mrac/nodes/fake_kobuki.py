@@ -68,6 +68,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
 from kobuki_mrac.core.base import KobukiBase
+from kobuki_mrac.core.wheels import WheelBase
 from kobuki_mrac.nodes import params
 from kobuki_mrac.nodes import qos
 from kobuki_mrac.nodes.convert import (all_finite, diagnostic_array, joint_state_message,
@@ -104,11 +105,16 @@ def make_base(cfg):
     Returns
     -------
     kobuki_mrac.core.base.KobukiBase
-        The base, reset at rest on the start pose.
+        The base (a :class:`kobuki_mrac.core.wheels.WheelBase` with ``plant: wheels``, the
+        default), reset at rest on the start pose.
 
     """
-    base = KobukiBase(cfg.theta, cfg.limits, cfg.effects, cfg.schedule, cfg.disturbances,
-                      seed=cfg.seed)
+    if cfg.plant == 'wheels':
+        base = WheelBase(cfg.wheels, cfg.limits, cfg.effects, cfg.events, cfg.disturbances,
+                         seed=cfg.seed)
+    else:
+        base = KobukiBase(cfg.theta, cfg.limits, cfg.effects, cfg.schedule, cfg.disturbances,
+                          seed=cfg.seed)
     base.reset(tuple(cfg.start) + (0.0, 0.0))
     return base
 
@@ -359,7 +365,13 @@ class FakeKobuki(Node):
         values = {'sim_time': self.sim_time, 'v': gt.v, 'w': gt.w,
                   'executing_v': b.executing[0], 'executing_w': b.executing[1],
                   'base_command_timeouts': b.n_timeouts,
-                  'theta': [float(x) for x in b.theta_at(b.t).as_array()], **self.counters}
+                  'plant': self.config.plant, **self.counters}
+        theta = b.theta_at(b.t)
+        if theta is not None:
+            values['theta'] = [float(x) for x in theta.as_array()]
+        else:
+            values.update({'duty': list(b.duty), 'current': list(b.current),
+                           'contact': b.contact})
         level = DiagnosticStatus.OK
         message = 'running'
         if self.lockstep:

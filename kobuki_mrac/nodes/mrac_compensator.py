@@ -65,6 +65,7 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
+from kobuki_mrac.app.supervisor import AdaptationSupervisor
 from kobuki_mrac.core.mrac import MracCompensator
 from kobuki_mrac.nodes import guard
 from kobuki_mrac.nodes import params
@@ -102,6 +103,7 @@ class MracCompensatorNode(Node):
         cfg = self.config = params.build_mrac(self._params.values)
         self.compensator = MracCompensator(cfg.theta0, cfg.mode, cfg.gains, cfg.rls, cfg.limits,
                                            cfg.dt)
+        self.supervisor = AdaptationSupervisor(cfg.supervisor, cfg.dt)
         self._stamped = self._params.values[params.STAMPED_SPEC_NAME]
         self._frame = self._params.values['frame_id']
         self._odom = sync.StampedBuffer(capacity=100)
@@ -163,6 +165,10 @@ class MracCompensatorNode(Node):
         if cfg.mode != old.mode:
             comp.mode = cfg.mode
             comp.resume(self._measured())
+        if cfg.supervisor != old.supervisor or cfg.mode != old.mode:
+            # the supervisor restarts (warm-up) with its new thresholds or the new mode
+            comp.resume_adaptation()
+            self.supervisor = AdaptationSupervisor(cfg.supervisor, cfg.dt)
         if cfg.input_timeout != old.input_timeout:
             self._watchdog.cancel()
             self.destroy_timer(self._watchdog)
@@ -304,9 +310,18 @@ class MracCompensatorNode(Node):
             self._log.error('failed', f'compensator failed ({exc}): zero sent, compensator '
                             'reset')
             comp.reset(x)  # a poisoned state must not fail every later period too
+            self.supervisor.reset()
             self._suspect(now, 'compensator failure')
             self._publish_zero(stamp, frame)
             return
+        st = self.supervisor.update(ns_to_sec(stamp), u_c, out, comp)
+        if st.changed:
+            text = (f'adaptation supervisor: {st.state}'
+                    + (f' ({", ".join(st.reasons)})' if st.reasons else ''))
+            if st.state in ('fixed', 'pass_through'):
+                self.get_logger().warn(text)
+            else:
+                self.get_logger().info(text)
         self.last_output = out
         self._n_updates += 1
         self._n_adapting += int(out.adapting)
@@ -373,6 +388,7 @@ class MracCompensatorNode(Node):
     def _on_reset(self, request, response):
         x = self._measured()
         self.compensator.reset(x)
+        self.supervisor.reset()
         response.success = True
         response.message = f'compensator reset at measured velocity {x}'
         self.get_logger().info(response.message)
@@ -387,8 +403,19 @@ class MracCompensatorNode(Node):
                   'suspect_hold': self._hold_active(now),
                   'adapting_fraction': (self._n_adapting / self._n_updates
                                         if self._n_updates else 0.0), **self.counters}
+        sup = self.supervisor
+        values.update({'supervisor': sup.state, 'supervisor_reasons': ', '.join(sup.reasons),
+                       'supervisor_fallbacks': sup.n_fallbacks,
+                       'supervisor_latched': sup.latched})
         level = DiagnosticStatus.OK
         message = 'adapting' if (out is not None and out.adapting) else 'running'
+        if sup.state in ('fixed', 'pass_through'):
+            level = DiagnosticStatus.WARN
+            message = (f'adaptation supervisor: fallen back to {sup.state.replace("_", "-")}'
+                       + (' (latched)' if sup.latched else '')
+                       + (f': {", ".join(sup.reasons)}' if sup.reasons else ''))
+        elif sup.state == 'warmup' and self.config.mode == 'mrac':
+            message = 'warming up: pass-through until the estimate predicts the base'
         if out is not None:
             values.update({f'theta_hat.{n}': float(x)
                            for n, x in zip(params.THETA_NAMES, out.theta_hat)})

@@ -52,16 +52,20 @@ from typing import NamedTuple
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 
+from kobuki_mrac.app.supervisor import SupervisorParams
 from kobuki_mrac.core.base import BaseEffects, StepDisturbance, ThetaChange
 from kobuki_mrac.core.dfl import DflGains, VELOCITY_SOURCES
 from kobuki_mrac.core.kinematic import KinematicGains
 from kobuki_mrac.core.model import KobukiLimits, Theta, theta_set
 from kobuki_mrac.core.mrac import MODES, MracGains
 from kobuki_mrac.core.rls import RlsGains
+from kobuki_mrac.core.sim import PLANTS
 from kobuki_mrac.core.trajectory import make_trajectory, TRAJECTORY_TYPES
+from kobuki_mrac.core.wheels import FLOORS, PID_PRESETS, WheelPlant
 from kobuki_mrac.nodes.guard import GuardConfig
-from kobuki_mrac.presets import (DRIVER_COMMAND_TIMEOUT, effects_parameters, limits_parameters,
-                                 shape_fields)
+from kobuki_mrac.presets import (build_wheel_plant, DRIVER_COMMAND_TIMEOUT, effects_parameters,
+                                 gains_from_parameters, limits_parameters, shape_fields,
+                                 wheel_plant_parameters)
 
 __all__ = ['Spec', 'ParameterSet', 'KINEMATIC_KINDS', 'DEFAULT_PERIOD', 'DEFAULT_TRAJECTORY',
            'limits_specs', 'build_limits', 'trajectory_kind_spec', 'trajectory_specs',
@@ -564,6 +568,31 @@ _RLS_DOC = {
     'offset_max': ('Bound on the estimated input offset [m/s, rad/s]; 0: off.', (0.0, 100.0)),
     'error_dead_zone': ('No update while the one-step prediction error is below this, per '
                         'channel [m/s, rad/s]: the measurement noise level.', (0.0, 10.0)),
+    'delay_max': ('Identify the input delay online among 0..delay_max periods (0: use '
+                  'delay_steps only).', (0, 10)),
+}
+
+_SUPERVISOR_DOC = {
+    'enabled': ('Watch the adaptation and fall back to the fixed law, then the pass-through, '
+                'on evidence (kobuki_mrac.app.supervisor).', None),
+    'window': ('Evidence window [s].', (0.1, 60.0)),
+    'chatter_ratio': ('Command total variation over that of u_c that counts as chatter [-].',
+                      (1.0, 1e6)),
+    'tv_floor': ('Smallest u_c total variation per second the ratio is taken against '
+                 '[m/s^2, rad/s^2].', (0.0, 100.0)),
+    'saturation_max': ('Saturated fraction of the window that counts as failure [-].',
+                       (0.0, 1.0)),
+    'prediction_error_max': ('RMS one-step prediction error that counts as failure '
+                             '[m/s, rad/s].', (0.0, 100.0)),
+    'bound_fraction_max': ('Fraction of the window with a time constant or DC gain on its '
+                           'bound that is reported [-].', (0.0, 1.0)),
+    'recover_time': ('Clear evidence needed to return to the adaptive law [s].', (0.0, 3600.0)),
+    'recover_time_max': ('Cap of the doubled recovery time [s].', (0.0, 3600.0)),
+    'relapse_window': ('A failure this soon after a recovery doubles the recovery time [s].',
+                       (0.0, 3600.0)),
+    'max_relapses': ('Relapses in a row after which the fallback stays (latched).', (0, 100)),
+    'warmup': ('Clear evidence needed before the adaptive law engages at start [s] (the '
+               'pass-through until then); 0: start adaptive.', (0.0, 600.0)),
 }
 
 
@@ -579,6 +608,7 @@ class MracConfig(NamedTuple):
     input_timeout: float
     guard: GuardConfig
     suspect_hold: float
+    supervisor: SupervisorParams
 
 
 def _stamped_spec(what):
@@ -625,6 +655,14 @@ def mrac_specs():
         if isinstance(val, tuple):
             val = [float(x) for x in val]
         specs.append(Spec(f'rls.{f.name}', val, desc, lo=lo, hi=hi))
+    sp = SupervisorParams()
+    for f in dataclasses.fields(SupervisorParams):
+        desc, rng = _SUPERVISOR_DOC[f.name]
+        val = getattr(sp, f.name)
+        if isinstance(val, tuple):
+            val = [float(x) for x in val]
+        lo, hi = rng if rng is not None else (None, None)
+        specs.append(Spec(f'supervisor.{f.name}', val, desc, lo=lo, hi=hi))
     specs += [
         Spec('input_timeout', 0.3, 'Watchdog: when u_c or odom has not arrived for this long '
              '[s] (well under the 0.6 s of the driver), the adaptation freezes and a zero '
@@ -646,21 +684,11 @@ def build_mrac(values):
         Validated mode, estimate, gains, RLS settings and limits.
 
     """
-    kw = {f.name: values[f'mrac.{f.name}'] for f in dataclasses.fields(MracGains)}
-    b_m = kw['b_m']
-    kw['b_m'] = None if (len(b_m) == 2 and all(x == 0.0 for x in b_m)) else tuple(b_m)
-    for name in ('a_m', 'q', 'gamma', 'delta_max'):
-        kw[name] = tuple(kw[name])
-    gains = MracGains(**kw)
-    rkw = {}
-    for f in dataclasses.fields(RlsGains):
-        v = values[f'rls.{f.name}']
-        rkw[f.name] = tuple(v) if isinstance(v, list) else v
-    rls = RlsGains(**rkw)
+    gains, rls, supervisor = gains_from_parameters(values)
     theta0 = Theta.from_array(values['theta0'])
     return MracConfig(values['mode'], theta0, gains, rls, build_limits(values),
                       values['control_period'], values['input_timeout'], build_guard(values),
-                      values['input.suspect_hold'])
+                      values['input.suspect_hold'], supervisor)
 
 
 # --------------------------------------------------------------------------- fake base
@@ -677,6 +705,9 @@ class FakeConfig(NamedTuple):
     seed: int
     dt: float
     start: tuple
+    plant: str
+    wheels: WheelPlant
+    events: tuple
 
 
 def default_start_pose():
@@ -697,10 +728,36 @@ def fake_specs():
 
     """
     theta = [float(x) for x in theta_set(_DEFAULT_THETA).as_array()]
-    e = effects_parameters(BaseEffects())
+    e = effects_parameters(BaseEffects.kobuki())
+    w = wheel_plant_parameters(WheelPlant())
+    wheel_doc = {
+        'wheels.battery_voltage': ('Battery voltage [V] (4S Li-ion: 14.8 nominal, 16.8 full).',
+                                   6.0, 17.0),
+        'wheels.floor': ('Floor preset: hard or carpet.', None, None),
+        'wheels.pid': ('Wheel PID: factory (the documented gains, proportional-dominant) or '
+                       'integral (integral-dominant).', None, None),
+        'wheels.pid_gains': ('Factor on the wheel PID gains [-].', 0.0, 100.0),
+        'wheels.pid_rate': ('Wheel PID loop rate [Hz] (not documented: assumed 100).', 10.0,
+                            2000.0),
+        'wheels.speed_filter': ('Time constant of the wheel speed filter [s].', 0.0, 1.0),
+        'wheels.payload': ('Payload mass [kg] and position x, y [m] at the start.', -1.0,
+                           100.0),
+        'wheels.payload_change.time': ('Time the payload becomes wheels.payload_change.payload '
+                                       '[s] (negative: never).', -1.0, 1e6),
+        'wheels.payload_change.payload': ('The payload after that time (mass, x, y).', -1.0,
+                                          100.0),
+    }
+    wheel_specs = [Spec(name, w[name], desc, read_only=True, lo=lo, hi=hi,
+                        choices=(FLOORS if name == 'wheels.floor' else
+                                 PID_PRESETS if name == 'wheels.pid' else None))
+                   for name, (desc, lo, hi) in wheel_doc.items()]
     return [
-        Spec('theta', list(theta), 'True plant theta1..theta6 (default: the nominal Kobuki); '
-             'may change while running.', lo=-100.0, hi=100.0),
+        Spec('plant', 'wheels', 'Simulated base: wheels (the drive train and the firmware PID, '
+             'kobuki_mrac.core.wheels) or theta (the first-order model the controller assumes).',
+             read_only=True, choices=PLANTS),
+        *wheel_specs,
+        Spec('theta', list(theta), 'True plant theta1..theta6 of the theta plant (default: the '
+             'nominal Kobuki); may change while running.', lo=-100.0, hi=100.0),
         Spec('command_encoding', e['command_encoding'], 'int16 speed/radius encoding with its '
              'dead zones.'),
         Spec('accel_limiter', e['accel_limiter'], 'The kobuki_core acceleration limiter.'),
@@ -783,5 +840,7 @@ def build_fake(values):
     start = values['start_pose']
     if len(start) != 3 or not all(math.isfinite(x) for x in start):
         raise ValueError(f'start_pose needs three finite values (x, y, yaw), got {start}')
+    wheels, events = build_wheel_plant(values)
     return FakeConfig(theta, effects, build_limits(values), tuple(schedule), tuple(dist),
-                      values['seed'], values['control_period'], tuple(start))
+                      values['seed'], values['control_period'], tuple(start), values['plant'],
+                      wheels, events)
