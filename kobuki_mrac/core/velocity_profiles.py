@@ -1,0 +1,513 @@
+# Copyright 2026 The kobuki_mrac authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Velocity-tracking benchmark of the drop-in mode: Nav2-like request profiles on a simulated base.
+
+A velocity source (Nav2's controller_server behind its velocity smoother, a teleop node)
+publishes requests at 10-20 Hz; the compensator holds the last one and runs once per odometry
+sample (50 Hz) with it as ``u_c``. This module builds such request profiles and measures how
+well the base's *measured* velocity follows the request, with the compensator and without it
+(pass-through: the request goes straight to the base, as every TurtleBot2 stack does today).
+
+Profiles (:func:`profiles`), each a list of requests ``(t, v, w)`` at the source's rate:
+
+- ``nav2-ramps``: 20 Hz piecewise ramps towards seeded random targets (v in [0, 0.45] m/s,
+  w in [-1.2, 1.2] rad/s) at a velocity smoother's acceleration limits (0.4 m/s^2,
+  2.0 rad/s^2, below the Kobuki's 0.5 m/s^2 and 3.5 rad/s^2), each target held 1-3 s;
+- ``rotate-in-place``: 20 Hz, v = 0, w ramped to +-0.8, +-1.5 rad/s and back (Nav2's rotation
+  shim before a path, the spin recovery);
+- ``stop-and-go``: 20 Hz, w = 0, v ramped to 0.2-0.45 m/s, cruise, ramp to a stop, wait;
+- ``teleop-steps``: 10 Hz, steps without ramps between keyboard-teleop levels
+  (v in {0, +-0.2, 0.35}, w in {0, +-1.0}), held 1-2.5 s.
+
+Metric: RMS over the profile of ``measured(t) - requested(t - delay)`` for v and w
+separately, ``delay`` = the base's one-packet command delay (the request in force one packet
+earlier: no controller can undo the transport delay). ``measured`` is what the base reports
+(encoder and gyro odometry with :meth:`BaseEffects.kobuki`), so the encoder quantization and
+the gyro noise are in both numbers. Targets (issue 12): MRAC / pass-through <= 0.3 on every
+profile with a 5 kg payload (theta1 x 2.4, theta2 x 2.0: :data:`scenarios.PAYLOAD_FACTORS`),
+<= 0.5 without, and never > 1. A channel that is never requested (w on ``stop-and-go``, v on
+``rotate-in-place``) has only noise and coupling to follow: it is judged by the "never worse"
+rule alone (ratio <= 1).
+
+The base is built by a factory ``base_factory(theta, seed)`` returning an object with the
+``command(t, v, w)``, ``step(dt)``, ``measure()`` interface of :class:`base.KobukiBase` (default:
+``KobukiBase`` with every Kobuki effect on), so the same benchmark runs on another plant.
+
+``python -m kobuki_mrac.core.velocity_profiles`` prints the table with PASS/MISS per profile.
+"""
+
+from dataclasses import dataclass, field
+import math
+import sys
+from typing import NamedTuple
+
+import numpy as np
+
+from kobuki_mrac.core.base import BaseEffects, KobukiBase
+from kobuki_mrac.core.model import KobukiLimits, theta_set
+from kobuki_mrac.core.mrac import MracCompensator, MracGains
+from kobuki_mrac.core.rls import RlsGains
+from kobuki_mrac.core.scenarios import PAYLOAD_FACTORS
+
+__all__ = ['PROFILE_NAMES', 'Profile', 'profiles', 'held_request', 'TrackRun', 'track',
+           'tracking_rms', 'ProfileResult', 'benchmark', 'kobuki_base', 'payload_theta',
+           'dropin_gains', 'format_table', 'TARGET_PAYLOAD', 'TARGET_NOMINAL', 'main']
+
+PROFILE_NAMES = ('nav2-ramps', 'rotate-in-place', 'stop-and-go', 'teleop-steps')
+#: ratio MRAC / pass-through required on every requested channel with the payload
+TARGET_PAYLOAD = 0.3
+#: ... and without it
+TARGET_NOMINAL = 0.5
+#: initial estimate relative to the nominal plant: the convention of every Kobuki scenario
+_ESTIMATE_ERROR = (1.3, 0.8, 1.0, 1.0, 1.0, 1.0)
+
+
+@dataclass(frozen=True)
+class Profile:
+    """
+    A sequence of velocity requests as a source publishes them.
+
+    Attributes
+    ----------
+    name : str
+        Identification.
+    t : tuple of float
+        Request times [s], increasing, from 0.
+    v, w : tuple of float
+        Requested velocities [m/s, rad/s].
+    duration : float
+        Length of the run [s] (the last request is held until then).
+
+    """
+
+    name: str
+    t: tuple
+    v: tuple
+    w: tuple
+    duration: float
+
+    def __post_init__(self):
+        t, v, w = (tuple(float(x) for x in a) for a in (self.t, self.v, self.w))
+        if not (len(t) == len(v) == len(w) and len(t) > 0):
+            raise ValueError('a profile needs as many times as v and w values, at least one')
+        if not all(math.isfinite(x) for x in t + v + w):
+            raise ValueError('profile values must be finite')
+        if t[0] < 0.0 or any(b <= a for a, b in zip(t, t[1:])):
+            raise ValueError('profile times must start at >= 0 and increase')
+        if not (math.isfinite(self.duration) and self.duration > t[-1]):
+            raise ValueError('profile duration must be after the last request')
+        object.__setattr__(self, 't', t)
+        object.__setattr__(self, 'v', v)
+        object.__setattr__(self, 'w', w)
+
+    @property
+    def rate(self):
+        """Return the median request rate [Hz]."""
+        return 1.0 / float(np.median(np.diff(self.t))) if len(self.t) > 1 else 0.0
+
+
+def _ramp(cur, target, step):
+    return target if abs(target - cur) <= step else cur + math.copysign(step, target - cur)
+
+
+def _ramped(targets, rate, accel, alpha):
+    """Requests at ``rate`` ramping towards each ``(v, w, hold)`` target at the limits."""
+    dt = 1.0 / rate
+    v = w = 0.0
+    out = []
+    for tv, tw, hold in targets:
+        n_hold = int(round(hold * rate))
+        k = 0
+        while k < n_hold or (v, w) != (tv, tw):
+            v = _ramp(v, tv, accel * dt)
+            w = _ramp(w, tw, alpha * dt)
+            out.append((v, w))
+            if (v, w) == (tv, tw):
+                k += 1
+    t = tuple(round(i * dt, 9) for i in range(len(out)))
+    return t, tuple(a for a, _ in out), tuple(b for _, b in out)
+
+
+def profiles(seed=0):
+    """
+    Build the four request profiles.
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the random targets of ``nav2-ramps`` and ``teleop-steps``.
+
+    Returns
+    -------
+    dict
+        Name -> :class:`Profile`, in :data:`PROFILE_NAMES` order.
+
+    """
+    rng = np.random.default_rng(seed)
+    accel, alpha = 0.4, 2.0
+    targets = [(float(rng.uniform(0.0, 0.45)), float(rng.uniform(-1.2, 1.2)),
+                float(rng.uniform(1.0, 3.0))) for _ in range(16)] + [(0.0, 0.0, 2.0)]
+    out = {}
+    t, v, w = _ramped(targets, 20.0, accel, alpha)
+    out['nav2-ramps'] = Profile('nav2-ramps', t, v, w, t[-1] + 0.5)
+    spins = []
+    for wt in (0.8, -0.8, 1.5, -1.5, 1.0, -1.2):
+        spins += [(0.0, wt, 2.0), (0.0, 0.0, 1.0)]
+    t, v, w = _ramped(spins, 20.0, accel, alpha)
+    out['rotate-in-place'] = Profile('rotate-in-place', t, v, w, t[-1] + 0.5)
+    stops = []
+    for vt in (0.3, 0.45, 0.2, 0.4, 0.25):
+        stops += [(vt, 0.0, 3.0), (0.0, 0.0, 1.5)]
+    t, v, w = _ramped(stops, 20.0, accel, alpha)
+    out['stop-and-go'] = Profile('stop-and-go', t, v, w, t[-1] + 0.5)
+    levels_v = (0.0, 0.2, 0.35, -0.2)
+    levels_w = (0.0, 1.0, -1.0)
+    seq = []
+    for _ in range(14):
+        seq.append((levels_v[int(rng.integers(len(levels_v)))],
+                    levels_w[int(rng.integers(len(levels_w)))], float(rng.uniform(1.0, 2.5))))
+    seq.append((0.0, 0.0, 2.0))
+    tv, vv, wv = [], [], []
+    t0 = 0.0
+    for sv, sw, hold in seq:
+        n = int(round(hold * 10.0))
+        for i in range(n):
+            tv.append(round(t0 + i * 0.1, 9))
+            vv.append(sv)
+            wv.append(sw)
+        t0 = round(t0 + n * 0.1, 9)
+    out['teleop-steps'] = Profile('teleop-steps', tuple(tv), tuple(vv), tuple(wv), t0 + 0.5)
+    return out
+
+
+def held_request(profile, t):
+    """
+    Return the requests in force at the times ``t`` (zero before the first one).
+
+    Parameters
+    ----------
+    profile : Profile
+        The requests.
+    t : array_like
+        Times [s].
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(v, w)`` held (zero-order hold of the last request at or before each time).
+
+    """
+    ts = np.asarray(profile.t)
+    t = np.asarray(t, dtype=float)
+    i = np.searchsorted(ts, t + 1e-9, side='right') - 1
+    v = np.where(i >= 0, np.asarray(profile.v)[np.clip(i, 0, None)], 0.0)
+    w = np.where(i >= 0, np.asarray(profile.w)[np.clip(i, 0, None)], 0.0)
+    return v, w
+
+
+class TrackRun(NamedTuple):
+    """
+    A run of a profile, one row per odometry sample.
+
+    Attributes
+    ----------
+    t : numpy.ndarray
+        Odometry times [s].
+    v_req, w_req : numpy.ndarray
+        Request held at each sample (the compensator's ``u_c``).
+    v, w : numpy.ndarray
+        Measured velocities.
+    v_cmd, w_cmd : numpy.ndarray
+        Commands sent to the base.
+
+    """
+
+    t: np.ndarray
+    v_req: np.ndarray
+    w_req: np.ndarray
+    v: np.ndarray
+    w: np.ndarray
+    v_cmd: np.ndarray
+    w_cmd: np.ndarray
+
+
+def track(profile, base, compensator, dt=0.02):
+    """
+    Drive a base with a profile through a compensator, one update per odometry sample.
+
+    Parameters
+    ----------
+    profile : Profile
+        Requests.
+    base : object
+        ``command(t, v, w)``, ``step(dt)``, ``measure()`` (a :class:`base.KobukiBase`), reset.
+    compensator : MracCompensator
+        Its ``kinematic`` mode is the pass-through baseline.
+    dt : float
+        Odometry (control) period [s].
+
+    Returns
+    -------
+    TrackRun
+        The samples.
+
+    """
+    n = int(math.floor(profile.duration / dt + 1e-9)) + 1
+    t = np.arange(n) * dt
+    v_req, w_req = held_request(profile, t)
+    meas = np.empty((n, 2))
+    cmd = np.empty((n, 2))
+    for k in range(n):
+        m = base.measure()
+        x = (m.v, m.w)
+        out = compensator.update(t[k], x, (v_req[k], w_req[k]))
+        base.command(t[k], out.v_cmd, out.w_cmd)
+        meas[k] = x
+        cmd[k] = (out.v_cmd, out.w_cmd)
+        base.step(dt)
+    return TrackRun(t, v_req, w_req, meas[:, 0], meas[:, 1], cmd[:, 0], cmd[:, 1])
+
+
+def tracking_rms(run, delay_steps=1):
+    """
+    RMS of measured minus requested velocity, the request shifted by the command delay.
+
+    Parameters
+    ----------
+    run : TrackRun
+        A run.
+    delay_steps : int
+        Command delay of the base [samples] (a Kobuki: one 20 ms packet).
+
+    Returns
+    -------
+    tuple of float
+        ``(rms_v, rms_w)`` over the samples from ``delay_steps`` on.
+
+    """
+    d = int(delay_steps)
+    ev = run.v[d:] - run.v_req[:len(run.v_req) - d]
+    ew = run.w[d:] - run.w_req[:len(run.w_req) - d]
+    return float(np.sqrt(np.mean(ev * ev))), float(np.sqrt(np.mean(ew * ew)))
+
+
+def payload_theta(theta):
+    """
+    Return a plant with the 5 kg payload of ``kobuki-payload`` put on.
+
+    Parameters
+    ----------
+    theta : Theta
+        Plant without payload.
+
+    Returns
+    -------
+    Theta
+        theta1, theta2 scaled and the couplings of :data:`scenarios.PAYLOAD_FACTORS`.
+
+    """
+    f = PAYLOAD_FACTORS
+    return theta.replace(theta1=theta.theta1 * f['theta1'], theta2=theta.theta2 * f['theta2'],
+                         theta3=f['theta3'], theta5=f['theta5'])
+
+
+def kobuki_base(theta, seed):
+    """
+    Build the default benchmark base: ``KobukiBase`` with every Kobuki effect on.
+
+    Parameters
+    ----------
+    theta : Theta
+        True plant.
+    seed : int
+        Noise seed.
+
+    Returns
+    -------
+    KobukiBase
+        At rest at the origin.
+
+    """
+    return KobukiBase(theta, KobukiLimits(), BaseEffects.kobuki(), seed=seed)
+
+
+def dropin_gains():
+    """
+    Return the compensator settings of the drop-in configuration (``config/nav2.yaml``).
+
+    The robot settings of ``config/turtlebot2.yaml``: a_m = 10 1/s, Gamma = 100, dead zone at
+    the encoder noise level, sigma 0.5, feedforward ``(1 + phi) / 2`` for encoder means, RLS
+    with the one-packet delay, forgetting 0.998 and an error dead zone at 3x the noise.
+
+    Returns
+    -------
+    tuple
+        ``(MracGains, RlsGains)``.
+
+    """
+    gains = MracGains(a_m=(10.0, 10.0), gamma=(100.0,) * 8, dead_zone=0.005, sigma=0.5,
+                      feedforward=0.909)
+    rls = RlsGains(delay_steps=1, forgetting=0.998, error_dead_zone=(0.005, 0.01))
+    return gains, rls
+
+
+class ProfileResult(NamedTuple):
+    """
+    One profile of the benchmark.
+
+    Attributes
+    ----------
+    profile : str
+        Profile name.
+    payload : bool
+        With the 5 kg payload.
+    rate : float
+        Request rate [Hz].
+    rms_pass : tuple of float
+        Pass-through ``(rms_v, rms_w)``.
+    rms_mrac : tuple of float
+        With the compensator.
+    ratio : tuple of float
+        ``rms_mrac / rms_pass`` per channel.
+    requested : tuple of bool
+        Whether each channel is ever requested (non-zero).
+    target : float
+        Ratio required on requested channels.
+    status : str
+        ``PASS`` or ``MISS``.
+
+    """
+
+    profile: str
+    payload: bool
+    rate: float
+    rms_pass: tuple
+    rms_mrac: tuple
+    ratio: tuple
+    requested: tuple
+    target: float
+    status: str
+
+
+@dataclass(frozen=True)
+class _Setup:
+    theta_true: object
+    theta0: object
+    gains: object = None
+    rls: object = None
+    limits: KobukiLimits = field(default_factory=KobukiLimits)
+
+
+def benchmark(base_factory=None, seed=0, payloads=(False, True), names=PROFILE_NAMES,
+              gains=None, dt=0.02, delay_steps=1):
+    """
+    Run every profile with and without the payload, pass-through and with the compensator.
+
+    Parameters
+    ----------
+    base_factory : callable, optional
+        ``base_factory(theta, seed)`` -> a base at rest (default :func:`kobuki_base`).
+    seed : int
+        Seed of the profiles and of the base's noise.
+    payloads : sequence of bool
+        Which cases to run.
+    names : sequence of str
+        Profiles to run.
+    gains : tuple, optional
+        ``(MracGains, RlsGains)`` (default :func:`dropin_gains`).
+    dt : float
+        Odometry period [s].
+    delay_steps : int
+        Command delay of the base [samples], for the metric.
+
+    Returns
+    -------
+    list of ProfileResult
+        One per (profile, payload).
+
+    """
+    factory = base_factory if base_factory is not None else kobuki_base
+    mg, rg = gains if gains is not None else dropin_gains()
+    nominal = theta_set('kobuki_nominal')
+    theta0 = nominal.scaled(_ESTIMATE_ERROR)
+    profs = profiles(seed)
+    out = []
+    for name in names:
+        prof = profs[name]
+        for payload in payloads:
+            plant = payload_theta(nominal) if payload else nominal
+            rms = {}
+            for mode in ('kinematic', 'mrac'):
+                comp = MracCompensator(theta0, mode, mg, rg, KobukiLimits(), dt)
+                run = track(prof, factory(plant, seed), comp, dt)
+                rms[mode] = tracking_rms(run, delay_steps)
+            requested = (any(v != 0.0 for v in prof.v), any(w != 0.0 for w in prof.w))
+            ratio = tuple(m / p if p > 0.0 else math.inf
+                          for m, p in zip(rms['mrac'], rms['kinematic']))
+            target = TARGET_PAYLOAD if payload else TARGET_NOMINAL
+            ok = all((r <= target) if req else (r <= 1.0) for r, req in zip(ratio, requested))
+            out.append(ProfileResult(name, payload, prof.rate, rms['kinematic'], rms['mrac'],
+                                     ratio, requested, target, 'PASS' if ok else 'MISS'))
+    return out
+
+
+def format_table(results):
+    """
+    Format benchmark results as a Markdown table.
+
+    Parameters
+    ----------
+    results : sequence of ProfileResult
+        From :func:`benchmark`.
+
+    Returns
+    -------
+    str
+        The table (a trailing ``*`` marks a channel never requested: judged by ratio <= 1).
+
+    """
+    lines = ['| profile | payload | rate [Hz] | pass-through RMS v [m/s] / w [rad/s] | '
+             'MRAC RMS v / w | ratio v / w | target | status |',
+             '|---|---|---|---|---|---|---|---|']
+    for r in results:
+        rv, rw = (f'{x:.2f}' + ('' if req else '*') for x, req in zip(r.ratio, r.requested))
+        lines.append(f'| `{r.profile}` | {"5 kg" if r.payload else "none"} | {r.rate:.0f} | '
+                     f'{r.rms_pass[0]:.4f} / {r.rms_pass[1]:.4f} | '
+                     f'{r.rms_mrac[0]:.4f} / {r.rms_mrac[1]:.4f} | {rv} / {rw} | '
+                     f'<= {r.target:g} | **{r.status}** |')
+    return '\n'.join(lines)
+
+
+def main(argv=None):
+    """
+    Print the benchmark table (``python -m kobuki_mrac.core.velocity_profiles``).
+
+    Returns
+    -------
+    int
+        0 when every profile passes, 1 otherwise.
+
+    """
+    results = benchmark()
+    print('Velocity tracking behind a velocity source: RMS of measured - requested (shifted by '
+          'the one-packet delay), KobukiBase with every Kobuki effect on, estimate 30 % / 20 % '
+          'off.')
+    print(format_table(results))
+    return 0 if all(r.status == 'PASS' for r in results) else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main(sys.argv[1:]))
