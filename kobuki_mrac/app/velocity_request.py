@@ -141,7 +141,7 @@ class RequestHolder:
 
     def __init__(self, policy=None):
         self.policy = policy if policy is not None else RequestPolicy()
-        self.counts = {s: 0 for s in (ACCEPTED, CLIPPED, NON_FINITE, IMPLAUSIBLE)}
+        self.counts = dict.fromkeys((ACCEPTED, CLIPPED, NON_FINITE, IMPLAUSIBLE), 0)
         self.clear()
 
     def clear(self):
@@ -267,7 +267,7 @@ class VelocityLoop:
         self.compensator = compensator
         self.holder = holder
         self._needs_resume = True
-        self.counts = {r: 0 for r in (CONTROL, NO_REQUEST, STALE_REQUEST, FAILED)}
+        self.counts = dict.fromkeys((CONTROL, NO_REQUEST, STALE_REQUEST, FAILED), 0)
 
     def step(self, t, x, now):
         """

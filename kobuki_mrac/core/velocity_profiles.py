@@ -49,7 +49,7 @@ The base is built by a factory ``base_factory(theta, seed)`` returning an object
 ``python -m kobuki_mrac.core.velocity_profiles`` prints the table with PASS/MISS per profile.
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 import math
 import sys
 from typing import NamedTuple
@@ -124,7 +124,7 @@ def _ramp(cur, target, step):
 
 
 def _ramped(targets, rate, accel, alpha):
-    """Requests at ``rate`` ramping towards each ``(v, w, hold)`` target at the limits."""
+    """Return requests at ``rate`` ramping to each ``(v, w, hold)`` target at the limits."""
     dt = 1.0 / rate
     v = w = 0.0
     out = []
@@ -400,15 +400,6 @@ class ProfileResult(NamedTuple):
     requested: tuple
     target: float
     status: str
-
-
-@dataclass(frozen=True)
-class _Setup:
-    theta_true: object
-    theta0: object
-    gains: object = None
-    rls: object = None
-    limits: KobukiLimits = field(default_factory=KobukiLimits)
 
 
 def benchmark(base_factory=None, seed=0, payloads=(False, True), names=PROFILE_NAMES,

@@ -55,6 +55,14 @@ the control law the reference model restarts from the measured velocity at the n
 
 Safety: every command is checked before it is published (finite and inside the limits); a bad
 one is replaced by zero and counted.
+
+Drop-in mode (``input_mode: velocity``, read-only; default ``paired`` as above): velocity
+requests from any source (Nav2, teleop) on ``cmd_vel_in`` (Twist; TwistStamped with
+``use_stamped``, header stamps not used), held by :class:`kobuki_mrac.app.velocity_request.
+RequestHolder` (``request_timeout``: a silent source gets an explicit zero on every odometry
+sample; beyond the limits scaled into them; non-finite or implausible held as zero), and the
+compensator runs once per accepted odometry sample with the held request as ``u_c`` (the same
+path as the paired mode: checks, watchdog on the odometry, telemetry).
 """
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -64,6 +72,8 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
+from kobuki_mrac.app.velocity_request import (INPUT_MODES, RequestHolder, RequestPolicy,
+                                              VELOCITY)
 from kobuki_mrac.core.mrac import MracCompensator
 from kobuki_mrac.nodes import guard
 from kobuki_mrac.nodes import params
@@ -100,11 +110,20 @@ class MracCompensatorNode(Node):
                                    params.limits_preset_spec()])
         self._scenario = params.resolve_scenario(sc['scenario'])
         self._params.declare(params.mrac_specs(self._scenario, sc['theta0_set'], sc['limits']))
+        dropin = self._params.declare([
+            params.Spec('input_mode', 'paired', 'paired: u_c on kinematic/cmd_vel paired with '
+                        'the odometry of its stamp; velocity: drop-in behind any velocity '
+                        'source on cmd_vel_in, one update per odometry sample.',
+                        read_only=True, choices=INPUT_MODES),
+            params.Spec('request_timeout', 0.5, 'velocity mode: a request older than this [s] '
+                        'is stale and the base gets zero.', read_only=True, lo=0.05, hi=0.6)])
         self._params.activate()
         cfg = self.config = params.build_mrac(self._params.values, self._scenario)
         self.compensator = MracCompensator(cfg.theta0, cfg.mode, cfg.gains, cfg.rls, cfg.limits,
                                            cfg.dt)
         self._stamped = self._params.values['use_stamped']
+        self._velocity_mode = dropin['input_mode'] == VELOCITY
+        self.requests = RequestHolder(RequestPolicy(dropin['request_timeout'], cfg.limits))
         self._odom = sync.StampedBuffer(capacity=100)
         self._pending = None  # (stamp_ns, frame, (v_c, w_c)) waiting for its odometry
         self._last_uc_rx = None
@@ -134,8 +153,12 @@ class MracCompensatorNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics',
                                                qos.qos_for(qos.DIAGNOSTICS))
         self.create_subscription(Odometry, 'odom', self._on_odom, qos.qos_for(qos.ODOMETRY))
-        self.create_subscription(TwistStamped, 'kinematic/cmd_vel', self._on_command,
-                                 qos.qos_for(qos.COMMAND))
+        if self._velocity_mode:
+            self.create_subscription(TwistStamped if self._stamped else Twist, 'cmd_vel_in',
+                                     self._on_request, qos.qos_for(qos.COMMAND))
+        else:
+            self.create_subscription(TwistStamped, 'kinematic/cmd_vel', self._on_command,
+                                     qos.qos_for(qos.COMMAND))
         self.create_service(Trigger, 'mrac/reset', self._on_reset)
         self._watchdog = self.create_timer(cfg.input_timeout / 4.0, self._on_watchdog)
         # zero commands at the control rate while the inputs are stale (cancelled otherwise)
@@ -229,6 +252,22 @@ class MracCompensatorNode(Node):
         self._last_odom_rx = now
         if self._pending is not None and self._odom.newest_stamp >= self._pending[0]:
             self._answer(*self._pending)
+        if self._velocity_mode and self.requests.ever:
+            held = self.requests.held(ns_to_sec(now))
+            if held is None:
+                self.counters.bump('request_stale_zeros')
+                self._publish_zero(f.stamp_ns, f.child_frame_id)
+            else:
+                self._answer(f.stamp_ns, f.child_frame_id, held)
+
+    def _on_request(self, msg):
+        self._needs_resume |= not self.requests.ever  # first request: model from the measured
+        offer = self.requests.offer(ns_to_sec(self._now_ns()), *twist_values(msg))
+        self.counters.bump('requests')
+        if offer.status != 'accepted':
+            self.counters.bump(f'request_{offer.status}')
+            self._log.warn('request' + offer.status, f'cmd_vel_in request {offer.status}: '
+                           f'holding ({offer.v:g}, {offer.w:g})')
 
     def _on_command(self, msg):
         stamp = stamp_to_ns(msg.header.stamp)
@@ -333,7 +372,8 @@ class MracCompensatorNode(Node):
 
     def _stale_inputs(self, now):
         timeout = sec_to_ns(self.config.input_timeout)
-        return [name for name, rx in (('u_c', self._last_uc_rx), ('odom', self._last_odom_rx))
+        watched = (('u_c', self._last_uc_rx),) if not self._velocity_mode else ()
+        return [name for name, rx in watched + (('odom', self._last_odom_rx),)
                 if rx is None or now - rx > timeout]
 
     def _on_watchdog(self):
