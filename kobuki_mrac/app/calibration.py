@@ -1,0 +1,132 @@
+# Copyright 2026 The kobuki_mrac authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Checks of ``kobuki_mrac calibrate`` on its recorded run: excitation verdicts, held-out fit.
+
+The identified twin is what the params file gives ``fake_kobuki``: the theta model with the
+identified command delay, no other effect. :func:`twin_free_run` drives it with the recorded
+commands from the measured velocity at the first sample and never looks at the measurement
+again (a free run: the strictest test of a model), :func:`r2` scores it per channel.
+:func:`refusal` says why a run cannot be used (None when it can).
+"""
+
+import math
+
+import numpy as np
+
+from kobuki_mrac.core.base import BaseEffects, KobukiBase
+from kobuki_mrac.core.model import KobukiLimits
+
+__all__ = ['twin_free_run', 'r2', 'refusal', 'MIN_HELD_OUT_R2', 'EXCITED_VERDICTS']
+
+#: a held-out free-run R^2 below this (either channel) refuses the run
+MIN_HELD_OUT_R2 = 0.9
+#: verdicts of the identification that count as exciting enough
+EXCITED_VERDICTS = ('fair', 'good')
+
+
+def twin_free_run(theta, delay_packets, t, v, w, v_cmd, w_cmd):
+    """
+    Predict the velocities of the twin driven by the recorded commands (free run).
+
+    Parameters
+    ----------
+    theta : Theta
+        Identified parameters.
+    delay_packets : int
+        Identified command delay [20 ms packets].
+    t : array_like
+        Sample times [s] (increasing).
+    v, w : array_like
+        Measured velocities (only the first sample is used: the start state).
+    v_cmd, w_cmd : array_like
+        Command sent at each sample.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        Predicted ``(v, w)`` at each sample.
+
+    """
+    t = np.asarray(t, dtype=float)
+    n = len(t)
+    base = KobukiBase(theta, KobukiLimits.unlimited(), BaseEffects(command_delay=int(delay_packets)))
+    base.reset((0.0, 0.0, 0.0, float(v[0]), float(w[0])), float(t[0]))
+    out = np.empty((n, 2))
+    for k in range(n):
+        gt = base.ground_truth
+        out[k] = (gt.v, gt.w)
+        base.command(t[k], float(v_cmd[k]), float(w_cmd[k]))
+        if k + 1 < n:
+            base.step(t[k + 1] - t[k])
+    return out[:, 0], out[:, 1]
+
+
+def r2(y, yhat):
+    """
+    Return the coefficient of determination of a prediction.
+
+    Parameters
+    ----------
+    y, yhat : array_like
+        Measurement and prediction.
+
+    Returns
+    -------
+    float
+        ``1 - SSE / SST`` (nan when the measurement is constant).
+
+    """
+    y, yhat = np.asarray(y, dtype=float), np.asarray(yhat, dtype=float)
+    sst = float(np.sum((y - y.mean()) ** 2))
+    if len(y) < 2 or sst <= 0.0:
+        return math.nan
+    return 1.0 - float(np.sum((y - yhat) ** 2)) / sst
+
+
+_HINTS = {'v': 'drive straight segments: give a larger square (--square) or a higher --v-max',
+          'w': 'spin in place: a higher --w-max'}
+
+
+def refusal(channels, held_out):
+    """
+    Say why a calibration run cannot be used.
+
+    Parameters
+    ----------
+    channels : dict
+        ``'v'``, ``'w'`` -> the identification's channel figures (``identified``, ``verdict``).
+    held_out : dict
+        ``'v'``, ``'w'`` -> held-out free-run R^2.
+
+    Returns
+    -------
+    str or None
+        The reason, None when the run is good.
+
+    """
+    for ch in ('v', 'w'):
+        f = channels[ch]
+        verdict = str(f.get('verdict', ''))
+        if not f.get('identified', False) or not verdict.startswith(EXCITED_VERDICTS):
+            return (f'the {ch} channel is not excited enough ({verdict or "not identified"}): '
+                    f'{_HINTS[ch]}')
+    for ch in ('v', 'w'):
+        val = held_out[ch]
+        if not (math.isfinite(val) and val >= MIN_HELD_OUT_R2):
+            return (f'the identified model does not predict the held-out part of the run: '
+                    f'free-run R^2 {ch} {val:.3f} < {MIN_HELD_OUT_R2} (the robot may not follow '
+                    f'the theta model; check the odometry and the floor)')
+    return None
