@@ -246,7 +246,7 @@ def _fake_params(path):
     return {k: ([float(x) for x in v] if k == 'theta' else v) for k, v in p.items()}
 
 
-def _drive(opts, policy, bag_path, progress):
+def _drive(opts, policy, bag_path, progress, observe=None):
     """Run the excitation and record it; return the samples (raise on an abort)."""
     import rclpy
     from rclpy.context import Context
@@ -259,7 +259,7 @@ def _drive(opts, policy, bag_path, progress):
                                   f'cmd_vel:={opts.cmd_topic}'] if not opts.fake else None)
     nodes = []
     rec = BagRecorder(bag_path)
-    driver = None
+    driver = ex = None
     try:
         with rec:
             rec.add_topic('/cmd_vel', 'geometry_msgs/msg/Twist')
@@ -298,6 +298,8 @@ def _drive(opts, policy, bag_path, progress):
     finally:
         if driver is not None and driver.state not in ('done', 'aborted'):
             driver.stop('stopped')
+        if observe is not None and ex is not None:
+            observe(ex, nodes)
         for n in nodes:
             n.destroy_node()
         rclpy.try_shutdown(context=ctx)
@@ -339,7 +341,7 @@ def _figures(samples, split, pred, policy, folder):
     plt.close(fig)
 
 
-def run(opts, progress=None):
+def run(opts, progress=None, observe=None):
     """
     Run ``calibrate`` with parsed options.
 
@@ -349,6 +351,9 @@ def run(opts, progress=None):
         From :func:`build_parser`.
     progress : callable, optional
         Takes a progress line (default: print to stderr).
+    observe : callable, optional
+        Called with the executor and the nodes (driver first, then the fake) before they are
+        destroyed, however the run ends (for tests).
 
     Returns
     -------
@@ -370,7 +375,7 @@ def run(opts, progress=None):
         raise UserError(f'--hold-out must be in [0.1, 0.5], got {opts.hold_out}')
     with output_dir(opts.out, opts.overwrite) as tmp:
         bag = os.path.join(tmp, 'bag')
-        samples = _drive(opts, policy, bag, progress)
+        samples = _drive(opts, policy, bag, progress, observe)
         progress(f'calibrate: recorded {len(samples)} samples; identifying')
         t = samples[:, 0]
         t_split = t[0] + (1.0 - opts.hold_out) * (t[-1] - t[0])

@@ -29,12 +29,17 @@ import numpy as np
 from kobuki_mrac.core.base import BaseEffects, KobukiBase
 from kobuki_mrac.core.model import KobukiLimits
 
-__all__ = ['twin_free_run', 'r2', 'refusal', 'MIN_HELD_OUT_R2', 'EXCITED_VERDICTS']
+__all__ = ['twin_free_run', 'r2', 'refusal', 'MIN_HELD_OUT_R2', 'EXCITED_VERDICTS',
+           'MIN_COMMAND_STD']
 
 #: a held-out free-run R^2 below this (either channel) refuses the run
 MIN_HELD_OUT_R2 = 0.9
 #: verdicts of the identification that count as exciting enough
 EXCITED_VERDICTS = ('fair', 'good')
+#: smallest standard deviation of the commands per channel [m/s, rad/s]: about five encoder
+#: ticks per 20 ms (one tick is 4.3 mm/s of v, 37 mrad/s of w): below it the measurement is
+#: mostly quantization
+MIN_COMMAND_STD = {'v': 0.02, 'w': 0.1}
 
 
 def twin_free_run(theta, delay_packets, t, v, w, v_cmd, w_cmd):
@@ -107,7 +112,8 @@ def refusal(channels, held_out):
     Parameters
     ----------
     channels : dict
-        ``'v'``, ``'w'`` -> the identification's channel figures (``identified``, ``verdict``).
+        ``'v'``, ``'w'`` -> the identification's channel figures (``identified``, ``verdict``,
+        ``command_std``).
     held_out : dict
         ``'v'``, ``'w'`` -> held-out free-run R^2.
 
@@ -122,6 +128,11 @@ def refusal(channels, held_out):
         verdict = str(f.get('verdict', ''))
         if not f.get('identified', False) or not verdict.startswith(EXCITED_VERDICTS):
             return (f'the {ch} channel is not excited enough ({verdict or "not identified"}): '
+                    f'{_HINTS[ch]}')
+        std = float(f.get('command_std', 0.0))
+        if not std >= MIN_COMMAND_STD[ch]:
+            return (f'the {ch} commands hardly move the robot (standard deviation {std:.3g} < '
+                    f'{MIN_COMMAND_STD[ch]:g}, about five encoder ticks per period): '
                     f'{_HINTS[ch]}')
     for ch in ('v', 'w'):
         val = held_out[ch]
