@@ -37,8 +37,8 @@ twin's free run on the held-out rest (``--hold-out``, default the last 30 %), an
   free run against the measurement on the held-out part.
 
 Progress goes to the terminal while it drives. Ctrl-C, odometry older than ``--odom-timeout``
-(wall clock) or leaving the square sends a zero command at once and writes nothing (exit 130
-for Ctrl-C, else 2 with the reason). A run that does not excite both channels, or whose twin
+(wall clock; 2 s against the lockstep fake) or leaving the square sends a zero command at once
+and writes nothing (exit 130 for Ctrl-C, else 2 with the reason). A run that does not excite both channels, or whose twin
 does not predict the held-out part (R^2 < 0.9), is refused with the reason (exit 2, nothing
 written).
 
@@ -64,6 +64,10 @@ PACKET = 0.02
 _FIRST_ODOM_TIMEOUT = 15.0
 #: rest recorded after the excitation [s]
 _TAIL = 1.0
+#: odometry timeout against the in-process lockstep fake, wall clock [s]: the simulated base
+#: does not move while nobody steps it, and a loaded machine can pause a process for longer
+#: than a robot's 0.3 s (the fake steps anyway after its 1 s lockstep timeout)
+_LOCKSTEP_STALE = 2.0
 
 
 def identify_run(bag, end=None, source=''):
@@ -264,7 +268,9 @@ def _drive(opts, policy, bag_path, progress, observe=None):
         with rec:
             rec.add_topic('/cmd_vel', 'geometry_msgs/msg/Twist')
             rec.add_topic('/odom', 'nav_msgs/msg/Odometry')
-            driver = _make_node(policy, rec, opts.odom_timeout, opts.stamped, progress, ctx,
+            stale = opts.odom_timeout if opts.fake != 'lockstep' else max(opts.odom_timeout,
+                                                                          _LOCKSTEP_STALE)
+            driver = _make_node(policy, rec, stale, opts.stamped, progress, ctx,
                                 sim_time=opts.fake == 'lockstep')
             nodes.append(driver)
             if opts.fake:
@@ -361,6 +367,8 @@ def run(opts, progress=None, observe=None):
         What was identified and written.
 
     """
+    import numpy as np
+
     from kobuki_mrac.cli import output_dir, UserError, write_json
     if progress is None:
         def progress(line):
@@ -385,7 +393,8 @@ def run(opts, progress=None, observe=None):
         pv, pw = twin_free_run(ident.theta, packets, t[split:], samples[split:, 4],
                                samples[split:, 5], samples[split:, 6], samples[split:, 7])
         held = {'v': r2(samples[split:, 4], pv), 'w': r2(samples[split:, 5], pw)}
-        why = refusal(ident.channels, held)
+        why = refusal(ident.channels, held, {'v': float(np.std(samples[split:, 6])),
+                                             'w': float(np.std(samples[split:, 7]))})
         if why:
             raise UserError(f'calibration refused: {why} (nothing written)')
         with open(os.path.join(tmp, 'params.yaml'), 'w') as f:

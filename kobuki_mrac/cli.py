@@ -468,6 +468,7 @@ _DELEGATED = {
     'replay': ('kobuki_mrac.bag.replay', 'main', 'replay a bag through the controllers'),
     'tune-gains': ('kobuki_mrac.bag.tune_gains', 'main', 'tune gains on an identified twin'),
     'bench': ('kobuki_mrac.bench', 'main', 'run the benchmarks'),
+    'calibrate': ('kobuki_mrac.calibrate', 'main', 'identify the robot on the robot'),
 }
 
 

@@ -70,8 +70,8 @@ def test_the_excitation_stays_inside_the_square(side, plant):
     for seed in (0, 1, 2):
         pol = ExcitationPolicy(side=side, seed=seed)
         rows, pl = _run(pol, theta, seed)
-        # true position: measured worst 0.066 of 0.15 (0.3 m), 0.19 of 0.25, 0.46 of 0.5,
-        # 0.72 of 1.0 over these plants and seeds
+        # true position: measured worst 0.05 of 0.15 (0.3 m square), 0.15 of 0.25, 0.41 of
+        # 0.5, 0.87 of 1.0 over these plants (time constants 0.25 to 1 s) and 8 seeds
         assert np.max(np.abs(rows[:, 1:3])) < side / 2.0
         assert rows[-1, 5] == 1.0  # ramped to a stop at the end
         assert np.all(np.abs(rows[:, 3]) <= pol.v_max) and np.all(np.abs(rows[:, 4]) <= pol.w_max)
@@ -125,3 +125,5 @@ def test_refusal_names_the_reason():
     assert 'hardly move' in why
     why = refusal(ok, {'v': 0.5, 'w': math.nan})
     assert 'held-out' in why and '0.500' in why
+    why = refusal(ok, {'v': 0.99, 'w': 0.99}, {'v': 0.1, 'w': 0.01})
+    assert 'held-out part of the run hardly moves the w channel' in why

@@ -105,7 +105,7 @@ _HINTS = {'v': 'drive straight segments: give a larger square (--square) or a hi
           'w': 'spin in place: a higher --w-max'}
 
 
-def refusal(channels, held_out):
+def refusal(channels, held_out, held_out_std=None):
     """
     Say why a calibration run cannot be used.
 
@@ -116,6 +116,9 @@ def refusal(channels, held_out):
         ``command_std``).
     held_out : dict
         ``'v'``, ``'w'`` -> held-out free-run R^2.
+    held_out_std : dict, optional
+        ``'v'``, ``'w'`` -> standard deviation of the commands over the held-out part (an
+        unexcited held-out part cannot check the fit).
 
     Returns
     -------
@@ -135,6 +138,11 @@ def refusal(channels, held_out):
                     f'{MIN_COMMAND_STD[ch]:g}, about five encoder ticks per period): '
                     f'{_HINTS[ch]}')
     for ch in ('v', 'w'):
+        std = float(held_out_std[ch]) if held_out_std is not None else math.inf
+        if not std >= MIN_COMMAND_STD[ch]:
+            return (f'the held-out part of the run hardly moves the {ch} channel (command '
+                    f'standard deviation {std:.3g} < {MIN_COMMAND_STD[ch]:g}): it cannot check '
+                    f'the fit; give a longer --duration')
         val = held_out[ch]
         if not (math.isfinite(val) and val >= MIN_HELD_OUT_R2):
             return (f'the identified model does not predict the held-out part of the run: '

@@ -23,7 +23,8 @@ along its start heading. :class:`ExcitationPlanner` chains seeded random segment
 - ``arc``: forward at up to 0.6 ``v_max`` while turning (the couplings theta3, theta5);
 - ``pause``: a stop (steps down to zero are informative too);
 
-each held 0.6-2.5 s, every command ramped at ``accel``, ``alpha`` (below the Kobuki's
+each held 0.6-2.5 s, in cycles of six (two spins, two lines, an arc, a pause, shuffled: any
+few seconds of the run excite both channels), every command ramped at ``accel``, ``alpha`` (below the Kobuki's
 0.5 m/s^2 and 3.5 rad/s^2, as the speeds are below its 0.7 m/s and pi rad/s). Lines and arcs
 head towards the centre when the robot is off it, and a segment that moves is cut (ramped to a
 stop) as soon as the stopping point, predicted with the ramp and a lag of ``lag`` seconds,
@@ -91,7 +92,7 @@ class ExcitationPolicy:
     accel: float = 0.4
     alpha: float = 2.0
     duration: float = 60.0
-    lag: float = 0.5
+    lag: float = 1.0
     seed: int = 0
     dt: float = 0.02
 
@@ -155,6 +156,9 @@ class PlannedCommand(NamedTuple):
     done: bool
 
 
+_CYCLE = ('spin', 'line', 'arc', 'spin', 'line', 'pause')
+
+
 def _toward(cur, target, step):
     return target if abs(target - cur) <= step else cur + math.copysign(step, target - cur)
 
@@ -180,11 +184,16 @@ class ExcitationPlanner:
         self._seg = None  # (kind, v, w, t_end)
         self._t0 = None
         self._cut = False
-        self.counts = {k: 0 for k in ('spin', 'line', 'arc', 'pause', 'cut')}
+        self._bag = []
+        self.counts = dict.fromkeys(('spin', 'line', 'arc', 'pause', 'cut'), 0)
 
     def _new_segment(self, t, x, y, yaw):
         p, rng = self.policy, self._rng
-        kind = ('spin', 'line', 'arc', 'pause')[int(rng.choice(4, p=(0.35, 0.35, 0.2, 0.1)))]
+        if not self._bag:
+            # every cycle of six segments spins, drives and turns: any part of the run (the
+            # held-out part too) excites both channels
+            self._bag = [str(k) for k in rng.permutation(_CYCLE)]
+        kind = self._bag.pop()
         hold = float(rng.uniform(0.6, 2.5))
         lx, ly = self.fence.local(x, y)
         lyaw = yaw - self.fence.yaw0
@@ -207,13 +216,17 @@ class ExcitationPlanner:
         self._cut = False
 
     def _stop_leaves(self, x, y, yaw, v, w):
-        """Predict the stop point with the lag and the ramp: outside the inner square?"""
+        """Predict the stop point (lag and ramp): outside the inner square and moving out?"""
         p = self.policy
-        d = abs(v) * p.lag + v * v / (2.0 * p.accel)
+        d = max(abs(v), 1e-3) * p.lag + v * v / (2.0 * p.accel)
         heading = yaw + w * (p.lag + abs(w) / (2.0 * p.alpha)) * 0.5
         sx = x + math.copysign(d, v) * math.cos(heading)
         sy = y + math.copysign(d, v) * math.sin(heading)
-        return not self.fence.inside(sx, sy, p.margin)
+        if self.fence.inside(sx, sy, p.margin):
+            return False
+        # outside: cut unless the motion brings the robot back towards the centre
+        now = max(abs(c) for c in self.fence.local(x, y))
+        return max(abs(c) for c in self.fence.local(sx, sy)) >= now
 
     def command(self, t, x, y, yaw, v_meas=0.0):
         """
@@ -245,11 +258,12 @@ class ExcitationPlanner:
             if self._seg is None or t >= self._seg[3]:
                 self._new_segment(t, x, y, yaw)
             kind, tv, tw, _ = self._seg
-            moving = abs(self._cmd[0]) > 1e-9 or tv != 0.0
-            if moving and not self._cut:
-                probe = self._cmd[0] if abs(self._cmd[0]) > abs(v_meas) else v_meas
-                if self._stop_leaves(x, y, yaw, probe if probe != 0.0 else tv * 1e-3,
-                                     self._cmd[1]):
+            v_dir = self._cmd[0] if self._cmd[0] != 0.0 else tv
+            if v_dir != 0.0 and not self._cut:
+                # the robot still coasting the same way counts (its velocity lags the command)
+                same = v_meas * v_dir > 0.0
+                speed = max(abs(self._cmd[0]), abs(v_meas) if same else 0.0)
+                if self._stop_leaves(x, y, yaw, math.copysign(speed, v_dir), self._cmd[1]):
                     self._cut = True
                     self.counts['cut'] += 1
             if self._cut:
