@@ -38,9 +38,9 @@ twin's free run on the held-out rest (``--hold-out``, default the last 30 %), an
 
 Progress goes to the terminal while it drives. Ctrl-C, odometry older than ``--odom-timeout``
 (wall clock; 2 s against the lockstep fake) or leaving the square sends a zero command at once
-and writes nothing (exit 130 for Ctrl-C, else 2 with the reason). A run that does not excite both channels, or whose twin
-does not predict the held-out part (R^2 < 0.9), is refused with the reason (exit 2, nothing
-written).
+and writes nothing (exit 130 for Ctrl-C, else 2 with the reason). A run that does not excite
+both channels, or whose twin does not predict the held-out part (R^2 < 0.9), is refused with
+the reason (exit 2, nothing written).
 
 ``--fake lockstep`` or ``--fake realtime`` runs against an in-process ``fake_kobuki`` instead of
 a robot (``--fake-params FILE``: its parameters, e.g. a twin from an earlier calibration): the
@@ -334,8 +334,8 @@ def _figures(samples, split, pred, policy, folder):
     plt.close(fig)
     t = samples[split:, 0]
     fig, axs = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
-    for ax, i, ch, unit, p in ((axs[0], 4, 'v', 'm/s', pred[0]), (axs[1], 5, 'w', 'rad/s',
-                                                                   pred[1])):
+    for ax, i, ch, unit, p in ((axs[0], 4, 'v', 'm/s', pred[0]),
+                               (axs[1], 5, 'w', 'rad/s', pred[1])):
         ax.plot(t, samples[split:, i + 2], 'k:', lw=0.8, label='command')
         ax.plot(t, samples[split:, i], 'b-', lw=1.0, label='measured')
         ax.plot(t, p, 'r--', lw=1.0, label='twin (free run)')

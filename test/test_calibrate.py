@@ -78,7 +78,8 @@ def test_calibrate_round_trip_lockstep(tmp_path):
     rep = json.loads((out / 'report.json').read_text())
     # measured: held-out free-run R^2 v 0.9989, w 0.9990; time constants within 10 % of the
     # truth (tau_v 0.455 s, tau_w 0.444 s); the robot stayed inside the 1 m square
-    assert rep['held_out']['free_run_r2']['v'] > 0.99 and rep['held_out']['free_run_r2']['w'] > 0.99
+    held = rep['held_out']['free_run_r2']
+    assert held['v'] > 0.99 and held['w'] > 0.99
     tc = rep['time_constants']
     assert tc['tau_v'] == pytest.approx(0.5 / 1.1, rel=0.1)
     assert tc['tau_w'] == pytest.approx(0.4 / 0.9, rel=0.1)

@@ -155,7 +155,7 @@ def _run(h, requests, duration, stamp=None):
 
 
 def _offline(rows, requests, timeout=0.5):
-    """The ROS-free loop on the same odometry samples and requests."""
+    """Run the ROS-free loop on the same odometry samples and requests."""
     from kobuki_mrac.app.velocity_request import RequestHolder, RequestPolicy, VelocityLoop
     from kobuki_mrac.core.model import KobukiLimits, theta_set
     from kobuki_mrac.core.mrac import MracCompensator

@@ -67,7 +67,8 @@ def twin_free_run(theta, delay_packets, t, v, w, v_cmd, w_cmd):
     """
     t = np.asarray(t, dtype=float)
     n = len(t)
-    base = KobukiBase(theta, KobukiLimits.unlimited(), BaseEffects(command_delay=int(delay_packets)))
+    base = KobukiBase(theta, KobukiLimits.unlimited(),
+                      BaseEffects(command_delay=int(delay_packets)))
     base.reset((0.0, 0.0, 0.0, float(v[0]), float(w[0])), float(t[0]))
     out = np.empty((n, 2))
     for k in range(n):

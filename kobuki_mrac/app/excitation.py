@@ -24,8 +24,9 @@ along its start heading. :class:`ExcitationPlanner` chains seeded random segment
 - ``pause``: a stop (steps down to zero are informative too);
 
 each held 0.6-2.5 s, in cycles of six (two spins, two lines, an arc, a pause, shuffled: any
-few seconds of the run excite both channels), every command ramped at ``accel``, ``alpha`` (below the Kobuki's
-0.5 m/s^2 and 3.5 rad/s^2, as the speeds are below its 0.7 m/s and pi rad/s). Lines and arcs
+few seconds of the run excite both channels), every command ramped at ``accel``, ``alpha``
+(below the Kobuki's 0.5 m/s^2 and 3.5 rad/s^2, as the speeds are below its 0.7 m/s and
+pi rad/s). A motion back towards the centre is never cut. Lines and arcs
 head towards the centre when the robot is off it, and a segment that moves is cut (ramped to a
 stop) as soon as the stopping point, predicted with the ramp and a lag of ``lag`` seconds,
 would leave the inner square (``side / 2 - margin``); in a square too small for any travel the
@@ -56,7 +57,7 @@ def _positive(name, val, below=None):
             or val <= 0.0:
         raise ValueError(f'{name} must be a finite number > 0, got {val!r}')
     if below is not None and val >= below:
-        raise ValueError(f'{name} must be below the Kobuki\'s {below:g}, got {val!r}')
+        raise ValueError(f"{name} must be below the Kobuki's {below:g}, got {val!r}")
 
 
 @dataclass(frozen=True)
@@ -216,7 +217,7 @@ class ExcitationPlanner:
         self._cut = False
 
     def _stop_leaves(self, x, y, yaw, v, w):
-        """Predict the stop point (lag and ramp): outside the inner square and moving out?"""
+        """Return True when the predicted stop point leaves the inner square, moving out."""
         p = self.policy
         d = max(abs(v), 1e-3) * p.lag + v * v / (2.0 * p.accel)
         heading = yaw + w * (p.lag + abs(w) / (2.0 * p.alpha)) * 0.5
