@@ -46,7 +46,14 @@ The base is built by a factory ``base_factory(theta, seed)`` returning an object
 ``command(t, v, w)``, ``step(dt)``, ``measure()`` interface of :class:`base.KobukiBase` (default:
 ``KobukiBase`` with every Kobuki effect on), so the same benchmark runs on another plant.
 
-``python -m kobuki_mrac.core.velocity_profiles`` prints the table with PASS/MISS per profile.
+For scale, each profile is also run with an *oracle* (:class:`OracleController`): the exact
+one-packet-ahead inverse of the true plant, with its true state and the command delay known,
+saturated at the velocity limits. It is no controller one can build (it knows the truth), but
+it shows what the velocity limits leave possible: on steps (``teleop-steps``) no controller
+can reach a new velocity within a packet, and the ratio the oracle reaches bounds every other.
+
+``python -m kobuki_mrac.core.velocity_profiles`` prints the table with PASS/MISS per profile;
+:func:`bench_section` returns it in the form of ``kobuki_mrac bench``'s targets.
 """
 
 from dataclasses import dataclass
@@ -62,7 +69,7 @@ from kobuki_mrac.core.mrac import MracCompensator, MracGains
 from kobuki_mrac.core.rls import RlsGains
 from kobuki_mrac.core.scenarios import PAYLOAD_FACTORS
 
-__all__ = ['PROFILE_NAMES', 'Profile', 'profiles', 'held_request', 'TrackRun', 'track',
+__all__ = ['OracleController', 'bench_section', 'PROFILE_NAMES', 'Profile', 'profiles', 'held_request', 'TrackRun', 'track',
            'tracking_rms', 'ProfileResult', 'benchmark', 'kobuki_base', 'payload_theta',
            'dropin_gains', 'format_table', 'TARGET_PAYLOAD', 'TARGET_NOMINAL', 'main']
 
@@ -281,6 +288,54 @@ def track(profile, base, compensator, dt=0.02):
     return TrackRun(t, v_req, w_req, meas[:, 0], meas[:, 1], cmd[:, 0], cmd[:, 1])
 
 
+class _Out(NamedTuple):
+    v_cmd: float
+    w_cmd: float
+
+
+class OracleController:
+    """
+    The exact inverse of the true plant, one packet ahead, saturated (a reference, not a design).
+
+    Parameters
+    ----------
+    base : KobukiBase
+        The base it drives (its true parameters and state are read).
+    limits : KobukiLimits
+        Command limits.
+    dt : float
+        Period [s].
+
+    """
+
+    def __init__(self, base, limits, dt=0.02):
+        self.base = base
+        self.limits = limits
+        self.dt = dt
+        self._prev = (0.0, 0.0)  # executing during the next period (one-packet delay)
+
+    def _step(self, th, v, w, u):
+        a1 = math.exp(-self.dt * th.theta4 / th.theta1)
+        a2 = math.exp(-self.dt * th.theta6 / th.theta2)
+        v1 = a1 * v + (1.0 - a1) * (u[0] + th.theta3 * w * w) / th.theta4
+        w1 = a2 * w + (1.0 - a2) * (u[1] - th.theta5 * v * w) / th.theta6
+        return v1, w1, a1, a2
+
+    def update(self, t, x, u_c):
+        """Return the command that puts the true velocity on ``u_c`` one packet later."""
+        th = self.base.theta_at(t)
+        gt = self.base.ground_truth
+        v1, w1, _, _ = self._step(th, gt.v, gt.w, self._prev)  # after the executing command
+        _, _, a1, a2 = self._step(th, v1, w1, (0.0, 0.0))
+        uv = th.theta4 * (u_c[0] - a1 * v1) / (1.0 - a1) - th.theta3 * w1 * w1
+        uw = th.theta6 * (u_c[1] - a2 * w1) / (1.0 - a2) + th.theta5 * v1 * w1
+        lim = self.limits
+        uv = min(max(uv, -lim.v_max), lim.v_max)
+        uw = min(max(uw, -lim.w_max), lim.w_max)
+        self._prev = (uv, uw)
+        return _Out(uv, uw)
+
+
 def tracking_rms(run, delay_steps=1):
     """
     RMS of measured minus requested velocity, the request shifted by the command delay.
@@ -382,6 +437,8 @@ class ProfileResult(NamedTuple):
         With the compensator.
     ratio : tuple of float
         ``rms_mrac / rms_pass`` per channel.
+    ratio_oracle : tuple of float
+        ``rms_oracle / rms_pass`` per channel (what the limits leave possible, for scale).
     requested : tuple of bool
         Whether each channel is ever requested (non-zero).
     target : float
@@ -397,6 +454,7 @@ class ProfileResult(NamedTuple):
     rms_pass: tuple
     rms_mrac: tuple
     ratio: tuple
+    ratio_oracle: tuple
     requested: tuple
     target: float
     status: str
@@ -441,17 +499,23 @@ def benchmark(base_factory=None, seed=0, payloads=(False, True), names=PROFILE_N
         for payload in payloads:
             plant = payload_theta(nominal) if payload else nominal
             rms = {}
-            for mode in ('kinematic', 'mrac'):
-                comp = MracCompensator(theta0, mode, mg, rg, KobukiLimits(), dt)
-                run = track(prof, factory(plant, seed), comp, dt)
+            for mode in ('kinematic', 'mrac', 'oracle'):
+                base = factory(plant, seed)
+                if mode == 'oracle':
+                    comp = OracleController(base, KobukiLimits(), dt)
+                else:
+                    comp = MracCompensator(theta0, mode, mg, rg, KobukiLimits(), dt)
+                run = track(prof, base, comp, dt)
                 rms[mode] = tracking_rms(run, delay_steps)
             requested = (any(v != 0.0 for v in prof.v), any(w != 0.0 for w in prof.w))
-            ratio = tuple(m / p if p > 0.0 else math.inf
-                          for m, p in zip(rms['mrac'], rms['kinematic']))
+            ratio, ratio_oracle = (tuple(m / p if p > 0.0 else math.inf
+                                         for m, p in zip(rms[k], rms['kinematic']))
+                                   for k in ('mrac', 'oracle'))
             target = TARGET_PAYLOAD if payload else TARGET_NOMINAL
             ok = all((r <= target) if req else (r <= 1.0) for r, req in zip(ratio, requested))
             out.append(ProfileResult(name, payload, prof.rate, rms['kinematic'], rms['mrac'],
-                                     ratio, requested, target, 'PASS' if ok else 'MISS'))
+                                     ratio, ratio_oracle, requested, target,
+                                     'PASS' if ok else 'MISS'))
     return out
 
 
@@ -471,15 +535,49 @@ def format_table(results):
 
     """
     lines = ['| profile | payload | rate [Hz] | pass-through RMS v [m/s] / w [rad/s] | '
-             'MRAC RMS v / w | ratio v / w | target | status |',
-             '|---|---|---|---|---|---|---|---|']
+             'MRAC RMS v / w | ratio v / w | oracle ratio v / w | target | status |',
+             '|---|---|---|---|---|---|---|---|---|']
     for r in results:
         rv, rw = (f'{x:.2f}' + ('' if req else '*') for x, req in zip(r.ratio, r.requested))
         lines.append(f'| `{r.profile}` | {"5 kg" if r.payload else "none"} | {r.rate:.0f} | '
                      f'{r.rms_pass[0]:.4f} / {r.rms_pass[1]:.4f} | '
                      f'{r.rms_mrac[0]:.4f} / {r.rms_mrac[1]:.4f} | {rv} / {rw} | '
+                     f'{r.ratio_oracle[0]:.2f} / {r.ratio_oracle[1]:.2f} | '
                      f'<= {r.target:g} | **{r.status}** |')
     return '\n'.join(lines)
+
+
+def bench_section(results=None):
+    """
+    Return the benchmark as ``kobuki_mrac bench`` targets (for the lead's bench section).
+
+    Parameters
+    ----------
+    results : sequence of ProfileResult, optional
+        From :func:`benchmark` (run when not given).
+
+    Returns
+    -------
+    dict
+        ``targets``: one ``{'target', 'value', 'goal', 'status', 'note'}`` per profile and
+        payload; ``results``: the rows as dicts; ``markdown``: :func:`format_table`.
+
+    """
+    results = benchmark() if results is None else results
+    targets = []
+    for r in results:
+        req = [ch for ch, q in zip(('v', 'w'), r.requested) if q]
+        note = (f'oracle (exact inverse of the true plant, saturated) '
+                f'{r.ratio_oracle[0]:.2f} / {r.ratio_oracle[1]:.2f}')
+        if len(req) < 2:
+            note += '; unrequested channel judged by ratio <= 1'
+        targets.append({
+            'target': (f'velocity tracking MRAC / pass-through on {r.profile} '
+                       f'({"5 kg payload" if r.payload else "no payload"})'),
+            'value': [round(x, 4) for x in r.ratio], 'goal': f'<= {r.target:g} (v, w)',
+            'status': r.status, 'note': note})
+    return {'targets': targets, 'results': [r._asdict() for r in results],
+            'markdown': format_table(results)}
 
 
 def main(argv=None):
