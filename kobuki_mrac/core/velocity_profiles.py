@@ -70,7 +70,8 @@ from kobuki_mrac.core.rls import RlsGains
 from kobuki_mrac.core.scenarios import PAYLOAD_FACTORS
 
 __all__ = ['OracleController', 'bench_section', 'PROFILE_NAMES', 'Profile', 'profiles',
-           'held_request', 'TrackRun', 'track', 'tracking_rms', 'ProfileResult', 'benchmark', 'kobuki_base', 'payload_theta',
+           'held_request', 'TrackRun', 'track', 'tracking_rms', 'ProfileResult', 'benchmark',
+           'kobuki_base', 'payload_theta',
            'dropin_gains', 'format_table', 'TARGET_PAYLOAD', 'TARGET_NOMINAL', 'main']
 
 PROFILE_NAMES = ('nav2-ramps', 'rotate-in-place', 'stop-and-go', 'teleop-steps')
