@@ -1,0 +1,40 @@
+<?xml version="1.0"?>
+<!--
+  Copyright 2026 The kobuki_mrac authors
+  Licensed under the Apache License, Version 2.0 (see LICENSE).
+
+  Nav2 (or teleop) -> kobuki_mrac -> kobuki_node: the MRAC compensator in drop-in mode between
+  the last velocity stage of Nav2 and the base.
+
+    Nav2 controller_server (cmd_vel_nav) -> velocity_smoother (cmd_vel_smoothed)
+      -> collision_monitor (cmd_vel) -> mrac_compensator -> kobuki_node (commands/velocity)
+
+  ros2 launch kobuki_mrac nav2.launch.xml                       # after Nav2's collision monitor
+  ros2 launch kobuki_mrac nav2.launch.xml input:=cmd_vel_smoothed   # no collision monitor
+  ros2 launch kobuki_mrac nav2.launch.xml input:=cmd_vel_nav        # controller_server alone
+  ros2 launch kobuki_mrac nav2.launch.xml calibration:=runs/calibration/params.yaml
+
+  Start Nav2 (or teleop_twist_keyboard, remapped to the input) and kobuki_node as usual; nothing
+  else may publish on the output topic.
+-->
+<launch>
+  <arg name="input" default="cmd_vel"
+       description="velocity requests: collision_monitor's output (cmd_vel), velocity_smoother's (cmd_vel_smoothed) or controller_server's (cmd_vel_nav)"/>
+  <arg name="output" default="commands/velocity"
+       description="the base's command topic (kobuki_node: commands/velocity)"/>
+  <arg name="odom" default="odom" description="the base's odometry (kobuki_node: odom)"/>
+  <arg name="params_file" default="$(find-pkg-share kobuki_mrac)/config/nav2.yaml"
+       description="compensator parameters"/>
+  <arg name="calibration" default="$(find-pkg-share kobuki_mrac)/config/nav2.yaml"
+       description="params.yaml of kobuki_mrac calibrate, loaded after params_file (its theta0)"/>
+  <arg name="namespace" default="" description="namespace of the compensator"/>
+
+  <node pkg="kobuki_mrac" exec="mrac_compensator" name="mrac_compensator"
+        namespace="$(var namespace)" output="screen">
+    <param from="$(var params_file)"/>
+    <param from="$(var calibration)"/>
+    <remap from="cmd_vel_in" to="$(var input)"/>
+    <remap from="cmd_vel" to="$(var output)"/>
+    <remap from="odom" to="$(var odom)"/>
+  </node>
+</launch>
