@@ -15,7 +15,7 @@
 """config/nav2.yaml and launch/nav2.launch.xml: what ships is what the benchmark measures."""
 
 from pathlib import Path
-import xml.etree.ElementTree as ET
+from xml.etree import ElementTree
 
 import pytest
 import yaml
@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_launch_file_wires_the_compensator_behind_nav2():
-    root = ET.parse(ROOT / 'launch' / 'nav2.launch.xml').getroot()
+    root = ElementTree.parse(ROOT / 'launch' / 'nav2.launch.xml').getroot()
     assert root.tag == 'launch'
     args = {a.get('name'): a.get('default') for a in root.findall('arg')}
     assert args['input'] == 'cmd_vel' and args['output'] == 'commands/velocity'
@@ -34,8 +34,8 @@ def test_launch_file_wires_the_compensator_behind_nav2():
     remaps = {r.get('from'): r.get('to') for r in node.findall('remap')}
     assert remaps == {'cmd_vel_in': '$(var input)', 'cmd_vel': '$(var output)',
                       'odom': '$(var odom)'}
-    assert [p.get('from') for p in node.findall('param')] == ['$(var params_file)',
-                                                               '$(var calibration)']
+    params = [p.get('from') for p in node.findall('param')]
+    assert params == ['$(var params_file)', '$(var calibration)']
 
 
 def test_nav2_config_is_the_drop_in_mode():

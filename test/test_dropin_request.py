@@ -40,8 +40,10 @@ def test_policy_validates_itself():
             RequestPolicy(timeout=bad)
     with pytest.raises(ValueError):
         RequestPolicy(max_request=0.0)
-    with pytest.raises(ValueError):
-        RequestPolicy(limits=KobukiLimits.unlimited())
+    # unlimited (the paper's runs): nothing is scaled, max_request still rejects nonsense
+    h = RequestHolder(RequestPolicy(limits=KobukiLimits.unlimited()))
+    assert h.offer(0.0, 5.0, 9.0).status == ACCEPTED
+    assert h.offer(0.0, 11.0, 0.0).status == IMPLAUSIBLE
     with pytest.raises(ValueError):
         RequestPolicy(limits=(0.7, 3.0))
 

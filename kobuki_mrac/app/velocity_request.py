@@ -105,8 +105,6 @@ class RequestPolicy:
                              f'a command), got {self.timeout!r}')
         if not isinstance(self.limits, KobukiLimits):
             raise ValueError('limits must be a KobukiLimits')
-        if not (math.isfinite(self.limits.v_max) and math.isfinite(self.limits.w_max)):
-            raise ValueError('the drop-in mode needs finite velocity limits')
 
 
 class Offer(NamedTuple):
