@@ -127,3 +127,13 @@ def test_refusal_names_the_reason():
     assert 'held-out' in why and '0.500' in why
     why = refusal(ok, {'v': 0.99, 'w': 0.99}, {'v': 0.1, 'w': 0.01})
     assert 'held-out part of the run hardly moves the w channel' in why
+
+
+def test_ramps_keep_their_rate_at_another_odometry_rate():
+    pol = ExcitationPolicy(side=2.0)
+    pl = ExcitationPlanner(pol, Geofence(0.0, 0.0, 0.0, 1.0))
+    cmds = [pl.command(k * 0.1, 0.0, 0.0, 0.0) for k in range(100)]  # 10 Hz odometry
+    dv = np.abs(np.diff([c.v for c in cmds]))
+    dw = np.abs(np.diff([c.w for c in cmds]))
+    assert dv.max() <= pol.accel * 0.1 + 1e-12 and dw.max() <= pol.alpha * 0.1 + 1e-12
+    assert dw.max() > pol.alpha * 0.05  # and they do ramp at that rate, not 5x slower

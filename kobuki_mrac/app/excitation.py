@@ -82,7 +82,8 @@ class ExcitationPolicy:
     seed : int
         Seed of the segments.
     dt : float
-        Command period [s] (one per odometry sample).
+        Nominal command period [s] (one per odometry sample; the ramps use the time between
+        samples, so odometry at another rate keeps the accelerations).
 
     """
 
@@ -183,7 +184,7 @@ class ExcitationPlanner:
         self._rng = np.random.default_rng(policy.seed)
         self._cmd = (0.0, 0.0)
         self._seg = None  # (kind, v, w, t_end)
-        self._t0 = None
+        self._t0 = self._t_last = None
         self._cut = False
         self._bag = []
         self.counts = dict.fromkeys(('spin', 'line', 'arc', 'pause', 'cut'), 0)
@@ -251,7 +252,11 @@ class ExcitationPlanner:
         """
         p = self.policy
         if self._t0 is None:
-            self._t0 = t
+            self._t0 = self._t_last = t
+        # ramp by the time since the last sample (odometry at another rate than 50 Hz), at
+        # most five periods' worth after a gap
+        h = min(max(t - self._t_last, 0.0), 5.0 * p.dt) if t > self._t_last else p.dt
+        self._t_last = t
         el = t - self._t0
         if el >= p.duration:
             kind, tv, tw = 'stop', 0.0, 0.0
@@ -269,8 +274,8 @@ class ExcitationPlanner:
                     self.counts['cut'] += 1
             if self._cut:
                 tv = 0.0
-        v = _toward(self._cmd[0], tv, p.accel * p.dt)
-        w = _toward(self._cmd[1], tw, p.alpha * p.dt)
+        v = _toward(self._cmd[0], tv, p.accel * h)
+        w = _toward(self._cmd[1], tw, p.alpha * h)
         v = min(max(v, -p.v_max), p.v_max)
         w = min(max(w, -p.w_max), p.w_max)
         self._cmd = (v, w)
