@@ -76,7 +76,7 @@ def test_calibrate_round_trip_lockstep(tmp_path):
     assert p['fake_kobuki']['ros__parameters']['theta'] == theta0
     assert p['fake_kobuki']['ros__parameters']['command_delay'] == res.delay_packets
     rep = json.loads((out / 'report.json').read_text())
-    # measured: held-out free-run R^2 v 0.9989, w 0.9990; time constants within 10 % of the
+    # measured: held-out free-run R^2 v 0.9991, w 0.9990; time constants within 10 % of the
     # truth (tau_v 0.455 s, tau_w 0.444 s); the robot stayed inside the 1 m square
     held = rep['held_out']['free_run_r2']
     assert held['v'] > 0.99 and held['w'] > 0.99
@@ -87,7 +87,7 @@ def test_calibrate_round_trip_lockstep(tmp_path):
     # a fresh run (another excitation, other noise) predicted by the twin in free run
     fresh, _ = _calibrate(tmp_path, 'fresh', '--duration', '30', '--seed', '7', fake_seed=11)
     r2v, r2w = _fresh_r2(res, fresh)
-    assert r2v >= 0.95 and r2w >= 0.95, (r2v, r2w)  # measured 0.9995, 0.9998
+    assert r2v >= 0.95 and r2w >= 0.95, (r2v, r2w)  # measured 0.9996, 0.9998
     print(f'fresh-run free-run R^2 of the twin: v {r2v:.4f}, w {r2w:.4f}')
 
 
