@@ -12,12 +12,13 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
+
 """
-ROS-free application layer of kobuki_mrac: what the nodes and tools do, without a middleware.
+The ROS-free application layer: what runs the numeric core on a robot or in a simulation.
 
-- :mod:`.velocity_request`: the drop-in mode (velocity requests from any source, held with a
-  timeout and run through the compensator once per odometry sample);
-- :mod:`.excitation`: the bounded excitation of ``kobuki_mrac calibrate`` and its geofence.
+It imports :mod:`kobuki_mrac.core` only (no rclpy, no message types, no tools); the nodes and
+the tools import it.
 
-Layering: ``core`` <- ``app`` <- nodes and tools <- cli. Nothing here imports ROS.
+- :mod:`.supervisor`: the adaptation supervisor (fallback to the fixed compensator).
+- :mod:`.simulation`: the offline closed loop with the supervisor in it.
 """
