@@ -90,8 +90,15 @@ def test_benchmark_numbers(results):
             assert got <= 1.5 * m, (r.profile, r.payload, r.ratio)
             if req:
                 assert got < 1.0
-        assert r.status == ('MISS' if r.profile == 'teleop-steps'
-                            or (r.profile, r.payload) == ('rotate-in-place', False) else 'PASS')
+        rule = all((x <= r.target) if q else (x <= 1.0) for x, q in zip(r.ratio, r.requested))
+        assert r.status == ('PASS' if rule else 'MISS')
+    status = {(r.profile, r.payload): r.status for r in results}
+    # clear cases (stop-and-go without payload sits at w ratio 1.00: either side of the rule)
+    assert status[('nav2-ramps', False)] == status[('nav2-ramps', True)] == 'PASS'
+    assert status[('stop-and-go', True)] == status[('rotate-in-place', True)] == 'PASS'
+    assert status[('teleop-steps', False)] == status[('teleop-steps', True)] == 'MISS'
+    assert status[('rotate-in-place', False)] == 'MISS'  # the unrequested v channel
+    for r in results:
         # the oracle (true plant inverted, saturated) bounds what the limits leave possible
         assert all(o <= 1.0 + 1e-9 for o in r.ratio_oracle)
     steps = [r for r in results if r.profile == 'teleop-steps']
@@ -103,7 +110,7 @@ def test_bench_section_and_table(results):
     assert len(sec['targets']) == 8
     assert {t['status'] for t in sec['targets']} == {'PASS', 'MISS'}
     assert sec['markdown'].count('\n') == 9
-    assert '17.15*' in sec['markdown']
+    assert '* / 0.' in sec['markdown'] and '/ 1.00* |' in sec['markdown']
 
 
 def test_benchmark_takes_any_base():
