@@ -1,7 +1,18 @@
 <?xml version="1.0"?>
 <!--
   Copyright 2026 The kobuki_mrac authors
-  Licensed under the Apache License, Version 2.0 (see LICENSE).
+
+  Licensed under the Apache License, Version 2.0 (the "License");
+  you may not use this file except in compliance with the License.
+  You may obtain a copy of the License at
+
+      http://www.apache.org/licenses/LICENSE-2.0
+
+  Unless required by applicable law or agreed to in writing, software
+  distributed under the License is distributed on an "AS IS" BASIS,
+  WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+  See the License for the specific language governing permissions and
+  limitations under the License.
 
   Nav2 (or teleop) -> kobuki_mrac -> kobuki_node: the MRAC compensator in drop-in mode between
   the last velocity stage of Nav2 and the base.
@@ -28,11 +39,13 @@
   <arg name="calibration" default="$(find-pkg-share kobuki_mrac)/config/nav2.yaml"
        description="params.yaml of kobuki_mrac calibrate, loaded after params_file (its theta0)"/>
   <arg name="namespace" default="" description="namespace of the compensator"/>
+  <arg name="use_sim_time" default="false" description="run on /clock"/>
 
   <node pkg="kobuki_mrac" exec="mrac_compensator" name="mrac_compensator"
         namespace="$(var namespace)" output="screen">
     <param from="$(var params_file)"/>
     <param from="$(var calibration)"/>
+    <param name="use_sim_time" value="$(var use_sim_time)"/>
     <remap from="cmd_vel_in" to="$(var input)"/>
     <remap from="cmd_vel" to="$(var output)"/>
     <remap from="odom" to="$(var odom)"/>

@@ -34,8 +34,9 @@ def test_launch_file_wires_the_compensator_behind_nav2():
     remaps = {r.get('from'): r.get('to') for r in node.findall('remap')}
     assert remaps == {'cmd_vel_in': '$(var input)', 'cmd_vel': '$(var output)',
                       'odom': '$(var odom)'}
-    params = [p.get('from') for p in node.findall('param')]
+    params = [p.get('from') for p in node.findall('param') if p.get('from')]
     assert params == ['$(var params_file)', '$(var calibration)']
+    assert args['use_sim_time'] == 'false'
 
 
 def test_nav2_config_is_the_drop_in_mode():
