@@ -93,8 +93,9 @@ def parse_launch(path, share=ROOT):
     return args, nodes
 
 
-def test_there_are_the_two_launch_files():
-    assert [p.name for p in LAUNCH_FILES] == ['fake.launch.xml', 'turtlebot2.launch.xml']
+def test_there_are_the_three_launch_files():
+    assert [p.name for p in LAUNCH_FILES] == ['fake.launch.xml', 'nav2.launch.xml',
+                                             'turtlebot2.launch.xml']
 
 
 @pytest.mark.parametrize('path', LAUNCH_FILES, ids=lambda p: p.name)
@@ -126,7 +127,7 @@ def test_launch_file_nodes_params_and_remaps_are_real(path):
     _, nodes = parse_launch(path)
     assert nodes
     exes = _installed_executables()
-    expected = {'fake.launch.xml': set(NODE_CLASSES),
+    expected = {'fake.launch.xml': set(NODE_CLASSES), 'nav2.launch.xml': {'mrac_compensator'},
                 'turtlebot2.launch.xml': set(NODE_CLASSES) - {'fake_kobuki'}}[path.name]
     assert {n['exec'] for n in nodes} == expected
     ctx = Context()

@@ -66,6 +66,8 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from kobuki_mrac.app.supervisor import AdaptationSupervisor
+from kobuki_mrac.app.velocity_request import (INPUT_MODES, RequestHolder, RequestPolicy,
+                                              VELOCITY)
 from kobuki_mrac.core.mrac import MracCompensator
 from kobuki_mrac.nodes import guard
 from kobuki_mrac.nodes import params
@@ -99,12 +101,21 @@ class MracCompensatorNode(Node):
         self.counters = Counters()
         self._params = params.ParameterSet(self, self._check, self._apply)
         self._params.declare(params.mrac_specs())
+        dropin = self._params.declare([
+            params.Spec('input_mode', 'paired', 'paired: u_c on kinematic/cmd_vel paired with '
+                        'the odometry of its stamp; velocity: drop-in behind any velocity '
+                        'source on cmd_vel_in, one update per odometry sample.',
+                        read_only=True, choices=INPUT_MODES),
+            params.Spec('request_timeout', 0.5, 'velocity mode: a request older than this [s] '
+                        'is stale and the base gets zero.', read_only=True, lo=0.05, hi=0.6)])
         self._params.activate()
         cfg = self.config = params.build_mrac(self._params.values)
         self.compensator = MracCompensator(cfg.theta0, cfg.mode, cfg.gains, cfg.rls, cfg.limits,
                                            cfg.dt)
         self.supervisor = AdaptationSupervisor(cfg.supervisor, cfg.dt)
         self._stamped = self._params.values[params.STAMPED_SPEC_NAME]
+        self._velocity_mode = dropin['input_mode'] == VELOCITY
+        self.requests = RequestHolder(RequestPolicy(dropin['request_timeout'], cfg.limits))
         self._frame = self._params.values['frame_id']
         self._odom = sync.StampedBuffer(capacity=100)
         self._pending = None  # (stamp_ns, frame, (v_c, w_c)) waiting for its odometry
@@ -137,8 +148,12 @@ class MracCompensatorNode(Node):
         self._diag_pub = qos.publisher(self, DiagnosticArray, '/diagnostics',
                                        qos.DIAGNOSTICS)
         qos.subscription(self, Odometry, 'odom', self._on_odom, qos.ODOMETRY_IN)
-        qos.subscription(self, TwistStamped, 'kinematic/cmd_vel', self._on_command,
-                         qos.COMMAND)
+        if self._velocity_mode:
+            qos.subscription(self, TwistStamped if self._stamped else Twist, 'cmd_vel_in',
+                             self._on_request, qos.COMMAND)
+        else:
+            qos.subscription(self, TwistStamped, 'kinematic/cmd_vel', self._on_command,
+                             qos.COMMAND)
         self.create_service(Trigger, 'mrac/reset', self._on_reset)
         self._watchdog = self.create_timer(cfg.input_timeout / 4.0, self._on_watchdog)
         # zero commands at the control rate while the inputs are stale (cancelled otherwise)
@@ -245,6 +260,22 @@ class MracCompensatorNode(Node):
         self._last_odom_rx = now
         if self._pending is not None and self._odom.newest_stamp >= self._pending[0]:
             self._answer(*self._pending)
+        if self._velocity_mode and self.requests.ever:
+            held = self.requests.held(ns_to_sec(now))
+            if held is None:
+                self.counters.bump('request_stale_zeros')
+                self._publish_zero(f.stamp_ns, f.child_frame_id)
+            else:
+                self._answer(f.stamp_ns, f.child_frame_id, held)
+
+    def _on_request(self, msg):
+        self._needs_resume |= not self.requests.ever  # first request: model from the measured
+        offer = self.requests.offer(ns_to_sec(self._now_ns()), *twist_values(msg))
+        self.counters.bump('requests')
+        if offer.status != 'accepted':
+            self.counters.bump(f'request_{offer.status}')
+            self._log.warn('request' + offer.status, f'cmd_vel_in request {offer.status}: '
+                           f'holding ({offer.v:g}, {offer.w:g})')
 
     def _on_command(self, msg):
         stamp = stamp_to_ns(msg.header.stamp)
@@ -358,7 +389,8 @@ class MracCompensatorNode(Node):
 
     def _stale_inputs(self, now):
         timeout = sec_to_ns(self.config.input_timeout)
-        return [name for name, rx in (('u_c', self._last_uc_rx), ('odom', self._last_odom_rx))
+        watched = (('u_c', self._last_uc_rx),) if not self._velocity_mode else ()
+        return [name for name, rx in watched + (('odom', self._last_odom_rx),)
                 if rx is None or now - rx > timeout]
 
     def _on_watchdog(self):
