@@ -381,6 +381,12 @@ def _summary(opts, res):
     m = res['metrics']
     rtf = tr.meta.get('real_time_factor')
     head = f'bringup {opts.scenario} / {opts.controller} ({opts.kinematic_controller})'
+    if not getattr(opts, 'no_fake', False):
+        from kobuki_mrac.core.scenarios import get_scenario
+        plant = get_scenario(opts.scenario).plant
+        head += (' on the wheel-level fake Kobuki (motors, gearbox, firmware PID; every Kobuki '
+                 'sensing effect on)' if plant == 'wheels' else
+                 " on the theta-model fake base (the controller's own model)")
     if res['interrupted']:
         head += ' [interrupted: the base was sent a zero command]'
     print(head)
@@ -390,9 +396,10 @@ def _summary(opts, res):
     print(f'  {len(tr)} control periods, {tr["t"][-1]:.2f} s; real-time factor '
           f'{rtf if rtf is None else round(rtf, 1)}; lockstep timeouts '
           f'{tr.meta.get("lockstep_timeouts", 0)}')
-    print(f'  RMS position error {m["rms_position"] * 1000:.3f} mm over t in '
-          f'[{m["window"][0]:g}, {m["window"][1]:g}] s (max {m["max_position"] * 1000:.3f} mm)'
-          f', against odometry {m["rms_position_odom"] * 1000:.3f} mm')
+    print(f'  RMS position error against odometry {m["rms_position_odom"] * 1000:.3f} mm over '
+          f't in [{m["window"][0]:g}, {m["window"][1]:g}] s (what the controller can act on); '
+          f'true pose {m["rms_position"] * 1000:.3f} mm (max {m["max_position"] * 1000:.3f} '
+          'mm), gyro and encoder drift included')
 
 
 def main(args):

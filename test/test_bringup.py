@@ -38,13 +38,14 @@ def recorded(tmp_path_factory):
 def test_outputs_match_the_offline_simulator(recorded):
     from kobuki_mrac.core.metrics import tracking_metrics
     from kobuki_mrac.core.scenarios import get_scenario
-    from kobuki_mrac.core.sim import SimConfig, simulate
+    from kobuki_mrac.app.simulation import simulate_supervised
+    from kobuki_mrac.core.sim import SimConfig
     from kobuki_mrac.core.sim import Trace
     out, _ = recorded
     tr = Trace.from_csv(out / 'trace.csv')
     assert len(tr) == 601  # 12 s at 50 Hz, both ends
     m = json.loads((out / 'metrics.json').read_text())['metrics']
-    ref = simulate(get_scenario('kobuki-eight'), SimConfig(duration=12.0))
+    ref = simulate_supervised(get_scenario('kobuki-eight'), SimConfig(duration=12.0))
     m_sim = tracking_metrics(ref, (0.0, 12.0))
     # the chain adds no error: same rows as the simulator (issue 3 allows 10 %)
     assert m['rms_position'] == pytest.approx(m_sim['rms_position'], rel=0.10)
@@ -67,18 +68,21 @@ def test_record_writes_a_jazzy_mcap_bag_of_every_chain_topic(recorded):
 
 
 def test_tune_recovers_the_plant_from_the_recorded_bag(recorded, tmp_path):
-    """Round trip through the chain: bag -> tune gives the fake base's theta back."""
+    """
+    Round trip through the chain: bag of the wheel-level fake base -> tune -> a model that fits.
+
+    The wheel plant has no true theta: the identified model is judged by its free-run R^2 on
+    the bag (measured on the 60 s demo bag: v 0.985, w 0.991) and by its delay (the fake base's
+    one packet). On this 12 s bag asserted >= 0.95 (the issue's bound).
+    """
     from kobuki_mrac.bag import tune
-    from kobuki_mrac.core.model import theta_set
     _, bag = recorded
     out = tmp_path / 'tuned'
     assert tune.main([str(bag), '--out', str(out), '--no-plots']) == 0
-    theta = json.loads((out / 'report.json').read_text())['theta']
-    true = theta_set('kobuki_nominal').as_array()
-    for i in (0, 1, 3, 5):
-        assert theta[i] == pytest.approx(true[i], rel=0.05)
-    for i in (2, 4):
-        assert abs(theta[i] - true[i]) <= 0.01
+    rep = json.loads((out / 'report.json').read_text())
+    assert rep['delay']['steps'] == 1
+    for ch in ('v', 'w'):
+        assert rep['fit'][ch]['free_run']['r2'] >= 0.95, (ch, rep['fit'][ch])
 
 
 def test_bad_params_file_is_a_one_line_error(tmp_path, capsys):
@@ -135,8 +139,9 @@ def test_demo_on_a_fresh_checkout_creates_runs(tmp_path, monkeypatch):
     (res,) = list((tmp_path / 'runs').iterdir())
     for name in ('trace.csv', 'metrics.json', 'fig_overview.png', 'bag', 'identified'):
         assert (res / name).exists(), name
-    assert json.loads((res / 'identified' / 'report.json').read_text())['theta'][0] == \
-        pytest.approx(0.25, rel=0.05)
+    rep = json.loads((res / 'identified' / 'report.json').read_text())
+    for ch in ('v', 'w'):  # measured 0.985, 0.991 (the wheel plant: no true theta)
+        assert rep['fit'][ch]['free_run']['r2'] >= 0.95
 
 
 def test_replay_reproduces_the_chain_from_its_own_bag(recorded, tmp_path):

@@ -94,8 +94,8 @@ def parse_launch(path, share=ROOT):
 
 
 def test_there_are_the_three_launch_files():
-    assert [p.name for p in LAUNCH_FILES] == ['fake.launch.xml', 'nav2.launch.xml',
-                                             'turtlebot2.launch.xml']
+    names = ['fake.launch.xml', 'nav2.launch.xml', 'turtlebot2.launch.xml']
+    assert [p.name for p in LAUNCH_FILES] == names
 
 
 @pytest.mark.parametrize('path', LAUNCH_FILES, ids=lambda p: p.name)

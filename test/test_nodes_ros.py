@@ -109,11 +109,12 @@ def test_chain_over_topics_matches_core_sim(ctx, kinematic, duration):
     from kobuki_mrac.core.base import BaseEffects
     from kobuki_mrac.core.metrics import tracking_metrics
     from kobuki_mrac.core.scenarios import get_scenario
-    from kobuki_mrac.core.sim import SimConfig, simulate
+    from kobuki_mrac.app.simulation import simulate_supervised
+    from kobuki_mrac.core.sim import SimConfig
     sc = get_scenario('kobuki-eight')
     tr = _run(ctx, duration, scenario=sc.name, controller='mrac', kinematic=kinematic, seed=1,
               overrides={'fake_kobuki': _kobuki()})
-    ref = simulate(sc, SimConfig(controller='mrac', kinematic=kinematic, duration=duration,
+    ref = simulate_supervised(sc, SimConfig(controller='mrac', kinematic=kinematic, duration=duration,
                                  seed=1, effects=BaseEffects.kobuki()))
     assert len(tr) == len(ref)
     np.testing.assert_array_equal(tr['t'], ref['t'])
@@ -121,8 +122,11 @@ def test_chain_over_topics_matches_core_sim(ctx, kinematic, duration):
     m_chain, m_sim = tracking_metrics(tr, window), tracking_metrics(ref, window)
     # the bound: the chain adds no error. In practice the two agree to rounding (the
     # yaw goes through a quaternion; dfl gets dv_r from central differences of the samples)
-    for key in ('rms_position', 'rms_heading'):
-        assert m_chain[key] == pytest.approx(m_sim[key], rel=0.10), (key, m_chain, m_sim)
+    # (odometry tracking: the true pose adds the gyro drift, the same in both but a large share)
+    assert m_chain['rms_position_odom'] == pytest.approx(m_sim['rms_position_odom'], rel=0.10)
+    if kinematic == 'tangent':  # the same rows as the simulator, to rounding
+        for col in ('v_cmd', 'w_cmd', 'x_odom', 'y_odom'):
+            np.testing.assert_allclose(tr[col], ref[col], rtol=0.0, atol=1e-9)
     assert tr.meta['lockstep_timeouts'] == 0
 
 
@@ -130,7 +134,7 @@ def test_mrac_beats_kinematic_only_on_a_pioneer_with_a_payload(ctx):
     from kobuki_mrac.core.metrics import tracking_metrics
     from kobuki_mrac.core.model import theta_set
     payload = [float(x) for x in _payload(theta_set('pioneer3dx')).as_array()]
-    fake = {'theta': [float(x) for x in theta_set('pioneer3dx').as_array()],
+    fake = {'plant': 'theta', 'theta': [float(x) for x in theta_set('pioneer3dx').as_array()],
             'theta_change.time': 20.0, 'theta_change.theta': payload}
     rms = {}
     for mode in ('mrac', 'kinematic'):
@@ -279,7 +283,8 @@ def test_stopping_the_chain_leaves_the_base_stopped(ctx):
         wait_connected(chain, ex)
         base.start()
         _spin_until(ex, lambda: base.sim_time >= 3.0)
-        assert abs(base.base.ground_truth.v) > 0.1  # it is moving
+        gt = base.base.ground_truth
+        assert abs(gt.v) > 0.1 or abs(gt.w) > 0.5  # it is moving (driving or turning)
         n = len(h.cmds)
         ex.remove_node(comp)
         comp.destroy_node()  # sends the zero command first

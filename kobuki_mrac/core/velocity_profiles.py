@@ -404,9 +404,11 @@ def dropin_gains():
     """
     Return the compensator settings of the drop-in configuration (``config/nav2.yaml``).
 
-    The robot settings of ``config/turtlebot2.yaml``: a_m = 10 1/s, Gamma = 100, dead zone at
-    the encoder noise level, sigma 0.5, feedforward ``(1 + phi) / 2`` for encoder means, RLS
-    with the one-packet delay, forgetting 0.998 and an error dead zone at 3x the noise.
+    The robot settings of ``config/turtlebot2.yaml``: a_m = 10 1/s, Gamma = 10 (the default),
+    dead zone at the encoder noise level, sigma 0.5, feedforward ``(1 + phi) / 2`` for encoder
+    means, RLS with the one-packet delay first (searched among 0..3), forgetting 0.999 (the
+    default) and an error dead zone at 3x the noise. A test checks that the preset and these
+    agree.
 
     Returns
     -------
@@ -414,9 +416,8 @@ def dropin_gains():
         ``(MracGains, RlsGains)``.
 
     """
-    gains = MracGains(a_m=(10.0, 10.0), gamma=(100.0,) * 8, dead_zone=0.005, sigma=0.5,
-                      feedforward=0.909)
-    rls = RlsGains(delay_steps=1, forgetting=0.998, error_dead_zone=(0.005, 0.01))
+    gains = MracGains(a_m=(10.0, 10.0), dead_zone=0.005, sigma=0.5, feedforward=0.909)
+    rls = RlsGains(error_dead_zone=(0.005, 0.01))
     return gains, rls
 
 
