@@ -28,21 +28,27 @@ only when complete.
 """
 
 import argparse
-import contextlib
-import datetime
 import importlib
-import json
-import math
 import os
-import shutil
 import sys
 import tempfile
 
-__all__ = ['main', 'UserError', 'output_dir', 'tool_main', 'ToolParser']
+from kobuki_mrac.tools.common import default_run_dir
+from kobuki_mrac.tools.common import output_dir
+from kobuki_mrac.tools.common import UserError
+from kobuki_mrac.tools.common import write_json
+from kobuki_mrac.tools.results import write_results
 
+# TEMPORARY re-export, to be removed: bench.py and bringup.py still import these helpers from
+# here; they live in kobuki_mrac.tools.common and kobuki_mrac.tools.results. Once those two
+# modules import them from there, delete these lines (and the allowlist of
+# test/test_import_structure.py); nothing may import kobuki_mrac.cli.
+from kobuki_mrac.tools.common import tool_main  # noqa: F401,I100
+from kobuki_mrac.tools.common import ToolParser  # noqa: F401
+from kobuki_mrac.tools.results import clip_window  # noqa: F401
+_default_run_dir = default_run_dir
 
-class UserError(Exception):
-    """A mistake of the user's: reported in one line, exit code 2."""
+__all__ = ['main']
 
 
 class _Parser(argparse.ArgumentParser):
@@ -51,129 +57,6 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message):
         """Print ``prog: error: message`` and exit with 2."""
         self.exit(2, f'{self.prog}: error: {message}\n')
-
-
-class ToolParser(argparse.ArgumentParser):
-    """The parser of a subcommand module: a mistake becomes a :class:`UserError` (one line)."""
-
-    def error(self, message):
-        """Raise the mistake instead of printing the usage and exiting."""
-        raise UserError(f'{self.prog}: {message}')
-
-
-def tool_main(args, build_parser, run):
-    """
-    Run a subcommand module (``tune``, ``replay``, ``tune-gains``): parse, run, report mistakes.
-
-    Parameters
-    ----------
-    args : argparse.Namespace or list of str
-        The CLI namespace with ``rest`` (the remaining argv), or the argv list itself; a
-        leading ``--`` is dropped.
-    build_parser : callable
-        Returns the subcommand's :class:`ToolParser`.
-    run : callable
-        Takes the parsed options and does the work (writing through :func:`output_dir`).
-
-    Returns
-    -------
-    int
-        0 done (or ``--help``), 2 a user's mistake: one line on stderr, nothing written.
-
-    """
-    from kobuki_mrac.bag.errors import BagError, os_error_line, out_argument
-    argv = list(args.rest if hasattr(args, 'rest') else args)
-    if argv[:1] == ['--']:
-        argv = argv[1:]
-    try:
-        if any(a in ('-h', '--help') for a in argv):
-            build_parser().print_help()
-            return 0
-        run(build_parser().parse_args(argv))
-    except (UserError, BagError, OSError) as exc:
-        # OSError: a path of the user's cannot be read or written (nothing was left behind)
-        msg = os_error_line(exc, out_argument(argv)) if isinstance(exc, OSError) else exc
-        print(f'kobuki_mrac: error: {msg}', file=sys.stderr)
-        return 2
-    return 0
-
-
-@contextlib.contextmanager
-def output_dir(path, overwrite=False):
-    """
-    Yield a temporary folder that becomes ``path`` only if the block succeeds.
-
-    Parameters
-    ----------
-    path : str
-        Target folder. It may exist only if empty (or with ``overwrite``).
-    overwrite : bool
-        Replace an existing non-empty folder.
-
-    Yields
-    ------
-    str
-        The temporary folder to write into.
-
-    """
-    path = os.path.abspath(path)
-    if os.path.exists(path) and not os.path.isdir(path):
-        raise UserError(f'output {path} exists and is not a folder')
-    if os.path.isdir(path) and os.listdir(path) and not overwrite:
-        raise UserError(f'output folder {path} is not empty (use --overwrite to replace it)')
-    parent = os.path.dirname(path)
-    try:
-        os.makedirs(parent, exist_ok=True)
-    except OSError as exc:
-        raise UserError(f'cannot create {parent}: {exc.strerror}') from None
-    try:
-        tmp = tempfile.mkdtemp(prefix='.' + os.path.basename(path) + '.', dir=parent)
-    except OSError as exc:
-        raise UserError(f'cannot write {path}: {exc.strerror}') from None
-    try:
-        yield tmp
-        if os.path.isdir(path):
-            shutil.rmtree(path)
-        os.replace(tmp, path)
-    except OSError as exc:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise UserError(f'cannot write {path}: {exc.strerror}') from None
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-
-
-def _json_default(obj):
-    if hasattr(obj, 'tolist'):
-        return obj.tolist()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return str(obj)
-
-
-def write_json(path, data):
-    """
-    Write JSON (NaN and inf as null).
-
-    Parameters
-    ----------
-    path : str
-        File.
-    data : object
-        JSON-serializable data (numpy arrays allowed).
-
-    """
-    def clean(x):
-        if isinstance(x, float) and not math.isfinite(x):
-            return None
-        if isinstance(x, dict):
-            return {k: clean(v) for k, v in x.items()}
-        if isinstance(x, (list, tuple)):
-            return [clean(v) for v in x]
-        return x
-    with open(path, 'w') as f:
-        json.dump(clean(data), f, indent=2, default=_json_default)
-        f.write('\n')
 
 
 def _sim_config(args):
@@ -222,70 +105,6 @@ def run_sim(scenario_name, config, out, plots=True, overwrite=False):
     return write_results(trace, sc, out, plots, overwrite)
 
 
-def clip_window(window, t_end):
-    """
-    Clip a metrics window to a run that ended at ``t_end``.
-
-    Parameters
-    ----------
-    window : tuple of float
-        ``(t0, t1)`` [s].
-    t_end : float
-        Last time of the run [s].
-
-    Returns
-    -------
-    tuple of float
-        The window inside the run; the whole run when it ended before the window began.
-
-    """
-    if t_end <= window[0]:
-        return (0.0, t_end)
-    return (window[0], min(window[1], t_end))
-
-
-def write_results(trace, scenario, out, plots=True, overwrite=False, extra=None):
-    """
-    Write a trace, its metrics and its figures into an output folder, atomically.
-
-    Parameters
-    ----------
-    trace : Trace
-        A run (from the simulator or recorded over topics).
-    scenario : Scenario
-        Its scenario (window, description).
-    out : str
-        Output folder.
-    plots : bool
-        Write the figures.
-    overwrite : bool
-        Replace a non-empty output folder.
-    extra : callable, optional
-        Called with the temporary folder to add more files before it is moved into place.
-
-    Returns
-    -------
-    dict
-        The metrics (window clipped to the trace).
-
-    """
-    from kobuki_mrac.core.metrics import tracking_metrics
-    if len(trace) < 2:
-        raise UserError('the run recorded fewer than two control periods: nothing to write')
-    metrics = tracking_metrics(trace, clip_window(scenario.window, trace['t'][-1]))
-    with output_dir(out, overwrite) as tmp:
-        trace.to_csv(os.path.join(tmp, 'trace.csv'))
-        write_json(os.path.join(tmp, 'metrics.json'),
-                   {'scenario': scenario.name, 'description': scenario.description,
-                    'meta': trace.meta, 'metrics': metrics})
-        if plots:
-            from kobuki_mrac.plots import plot_trace
-            plot_trace(trace, tmp)
-        if extra is not None:
-            extra(tmp)
-    return metrics
-
-
 def _cmd_scenarios(args):
     from kobuki_mrac.core.scenarios import get_scenario, scenario_names
     for name in scenario_names():
@@ -305,7 +124,7 @@ def _cmd_sim(args):
 
 def _cmd_paper(args):
     from kobuki_mrac.core.sim import SimConfig
-    out = args.out or _default_run_dir('paper')
+    out = args.out or default_run_dir('paper')
     with output_dir(out, args.overwrite) as tmp:
         for name in ('paper-circle', 'paper-disturbance'):
             m = run_sim(name, SimConfig(controller='mrac', seed=args.seed),
@@ -430,23 +249,13 @@ def _replace_block(path, name, text):
     os.replace(tmp, path)
 
 
-def _default_run_dir(kind):
-    stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
-    base = os.path.join(os.getcwd(), 'runs', f'{stamp}-{kind}')
-    path, i = base, 1
-    while os.path.exists(path):
-        i += 1
-        path = f'{base}-{i}'
-    return path
-
-
 def _cmd_demo(args):
     try:
         bringup = importlib.import_module('kobuki_mrac.bringup')
         importlib.import_module('rclpy')
     except ImportError as exc:
         print(f'(node chain not runnable here: {exc}; running the offline paper reproduction)')
-        args.out = args.out or _default_run_dir('demo')
+        args.out = args.out or default_run_dir('demo')
         return _cmd_paper(args)
     return bringup.demo(args)
 
@@ -466,7 +275,7 @@ _DELEGATED = {
     'bringup': ('kobuki_mrac.bringup', 'main', 'start the node chain (fake base or a robot)'),
     'tune': ('kobuki_mrac.bag.tune', 'main', 'identify theta from a bag'),
     'replay': ('kobuki_mrac.bag.replay', 'main', 'replay a bag through the controllers'),
-    'tune-gains': ('kobuki_mrac.bag.tune_gains', 'main', 'tune gains on an identified twin'),
+    'tune-gains': ('kobuki_mrac.tools.tune_gains', 'main', 'tune gains on an identified twin'),
     'bench': ('kobuki_mrac.bench', 'main', 'run the benchmarks'),
 }
 

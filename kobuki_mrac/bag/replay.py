@@ -37,7 +37,6 @@ from kobuki_mrac.bag.reader import ODOM_TYPES
 from kobuki_mrac.bag.reader import open_bag
 from kobuki_mrac.bag.reader import read_series
 from kobuki_mrac.bag.reader import select_topic
-from kobuki_mrac.cli import ToolParser
 from kobuki_mrac.core.kinematic import KinematicController
 from kobuki_mrac.core.model import KobukiLimits
 from kobuki_mrac.core.model import Theta
@@ -45,6 +44,11 @@ from kobuki_mrac.core.model import theta_set
 from kobuki_mrac.core.mrac import MODES
 from kobuki_mrac.core.mrac import MracCompensator
 from kobuki_mrac.core.trajectory import RefSample
+from kobuki_mrac.tools.common import output_dir
+from kobuki_mrac.tools.common import tool_main
+from kobuki_mrac.tools.common import ToolParser
+from kobuki_mrac.tools.common import UserError
+from kobuki_mrac.tools.common import write_json
 
 __all__ = ['main', 'read_reference', 'replay', 'REF_NAMES']
 
@@ -268,7 +272,6 @@ def build_parser():
 
 
 def _run(opts):
-    from kobuki_mrac.cli import output_dir, UserError, write_json
     try:
         theta0 = Theta.from_array(opts.theta0) if opts.theta0 else None
     except ValueError as exc:
@@ -306,5 +309,4 @@ def main(args):
         0 done, 2 a user's mistake (one line on stderr, nothing written).
 
     """
-    from kobuki_mrac.cli import tool_main
     return tool_main(args, build_parser, _run)

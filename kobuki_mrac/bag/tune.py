@@ -64,12 +64,15 @@ from kobuki_mrac.bag.errors import BagError
 from kobuki_mrac.bag.reader import align_zoh
 from kobuki_mrac.bag.reader import CMD_TIMEOUT
 from kobuki_mrac.bag.reader import read_series
-from kobuki_mrac.cli import ToolParser
 from kobuki_mrac.core.model import Theta
 from kobuki_mrac.core.model import theta_set
 from kobuki_mrac.core.rls import arx_to_theta
 from kobuki_mrac.core.rls import RlsEstimator
 from kobuki_mrac.core.rls import RlsGains
+from kobuki_mrac.tools.common import output_dir
+from kobuki_mrac.tools.common import tool_main
+from kobuki_mrac.tools.common import ToolParser
+from kobuki_mrac.tools.common import write_json
 
 __all__ = ['main', 'identify', 'run_rls', 'Identification', 'ChannelFit', 'DELAY_MAX',
            'THETA_BOUNDS', 'choose_timeouts', 'fit_figures', 'Progress']
@@ -847,7 +850,6 @@ def run(opts, progress):
         The report.
 
     """
-    from kobuki_mrac.cli import output_dir, write_json
     with output_dir(opts.out, opts.overwrite) as tmp:
         progress.stage('reading the bag')
         series = read_series(opts.bag, cmd_topic=opts.cmd_topic, odom_topic=opts.odom_topic,
@@ -943,7 +945,6 @@ def main(args):
         0 done, 2 a user's mistake (bad bag, bad option; one line on stderr, nothing written).
 
     """
-    from kobuki_mrac.cli import tool_main
 
     def run_with_progress(opts):
         progress = Progress(opts.progress or sys.stderr.isatty())

@@ -21,10 +21,10 @@ import math
 import pytest
 import yaml
 
-from kobuki_mrac.bag import tune_gains
 from kobuki_mrac.core.kinematic import KinematicGains
 from kobuki_mrac.core.mrac import MracGains
 from kobuki_mrac.core.rls import RlsGains
+from kobuki_mrac.tools import tune_gains
 
 #: a kobuki_nominal-like twin with a slower linear channel, as `tune` writes it
 TWIN_THETA = [0.4, 0.25, 0.0, 1.0, 0.0, 1.0]

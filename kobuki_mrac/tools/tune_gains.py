@@ -57,7 +57,6 @@ import numpy as np
 from scipy.optimize import differential_evolution
 from scipy.optimize import minimize
 
-from kobuki_mrac.cli import ToolParser
 from kobuki_mrac.core.base import BaseEffects
 from kobuki_mrac.core.kinematic import KinematicGains
 from kobuki_mrac.core.metrics import tracking_metrics
@@ -67,6 +66,11 @@ from kobuki_mrac.core.rls import RlsGains
 from kobuki_mrac.core.scenarios import get_scenario
 from kobuki_mrac.core.sim import SimConfig
 from kobuki_mrac.core.sim import simulate
+from kobuki_mrac.tools.common import output_dir
+from kobuki_mrac.tools.common import tool_main
+from kobuki_mrac.tools.common import ToolParser
+from kobuki_mrac.tools.common import UserError
+from kobuki_mrac.tools.common import write_json
 
 __all__ = ['main', 'build_parser', 'load_twin', 'Twin', 'GainSpace', 'Objective',
            'search', 'params_yaml', 'BOUNDS', 'DEFAULT_BUDGET', 'FAIL_COST',
@@ -85,11 +89,6 @@ SATURATION_LIMIT = 0.2
 SATURATION_WEIGHT = 1.0
 METHODS = ('nelder-mead', 'de')
 METRICS = ('rms_position', 'rms_position_odom')
-
-
-def _user_error(msg):
-    from kobuki_mrac.cli import UserError
-    return UserError(msg)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -148,40 +147,40 @@ def load_twin(path):
         with open(path) as f:
             text = f.read()
     except OSError as exc:
-        raise _user_error(f'cannot read twin {path}: {exc.strerror}') from None
+        raise UserError(f'cannot read twin {path}: {exc.strerror}') from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         where = getattr(exc, 'problem_mark', None)
         line = f' (line {where.line + 1})' if where is not None else ''
-        raise _user_error(f'twin {path} is not valid YAML{line}') from None
+        raise UserError(f'twin {path} is not valid YAML{line}') from None
     if not isinstance(data, dict):
-        raise _user_error(f'twin {path}: expected a mapping of node names, got '
-                          f'{type(data).__name__}')
+        raise UserError(f'twin {path}: expected a mapping of node names, got '
+                        f'{type(data).__name__}')
     node = data.get('fake_kobuki', data.get('/fake_kobuki'))
     if node is None:
-        raise _user_error(f'twin {path} has no fake_kobuki section (write it with '
-                          '`kobuki_mrac tune`)')
+        raise UserError(f'twin {path} has no fake_kobuki section (write it with '
+                        '`kobuki_mrac tune`)')
     params = node.get('ros__parameters') if isinstance(node, dict) else None
     if not isinstance(params, dict):
-        raise _user_error(f'twin {path}: fake_kobuki has no ros__parameters mapping')
+        raise UserError(f'twin {path}: fake_kobuki has no ros__parameters mapping')
     if 'theta' not in params:
-        raise _user_error(f'twin {path}: fake_kobuki.ros__parameters has no theta')
+        raise UserError(f'twin {path}: fake_kobuki.ros__parameters has no theta')
     theta = params['theta']
     if not isinstance(theta, list) or len(theta) != 6 or not all(
             isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
             for x in theta):
-        raise _user_error(f'twin {path}: theta must be a list of 6 finite numbers, got '
-                          f'{theta!r}')
+        raise UserError(f'twin {path}: theta must be a list of 6 finite numbers, got '
+                        f'{theta!r}')
     try:
         th = Theta.from_array(theta)
     except ValueError as exc:
-        raise _user_error(f'twin {path}: {exc}') from None
+        raise UserError(f'twin {path}: {exc}') from None
     delay = params.get('command_delay', 0)
     try:
         return Twin(th, delay, os.path.abspath(path))
     except ValueError as exc:
-        raise _user_error(f'twin {path}: {exc}') from None
+        raise UserError(f'twin {path}: {exc}') from None
 
 
 # ------------------------------------------------------------------------------------------------
@@ -640,13 +639,12 @@ def run(opts):
         The report.
 
     """
-    from kobuki_mrac.cli import output_dir, write_json
     start = time.monotonic()
     twin = load_twin(opts.twin)
     try:
         base_sc = get_scenario(opts.scenario)
     except ValueError as exc:
-        raise _user_error(str(exc)) from None
+        raise UserError(str(exc)) from None
     sc = dataclasses.replace(base_sc, theta_true=twin.theta, theta0=twin.theta)
     if sc.schedule:
         print(f'note: {sc.name} changes the plant at t = '
@@ -751,5 +749,4 @@ def main(args):
         0 done, 2 a user's mistake (bad twin, bad option; one line on stderr, nothing written).
 
     """
-    from kobuki_mrac.cli import tool_main
     return tool_main(args, build_parser, run)

@@ -1,0 +1,189 @@
+# Copyright 2026 The kobuki_mrac authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The pieces every command-line tool shares: one-line user errors, the subcommand runner, output.
+
+A user's mistake is a :class:`UserError` (or a :class:`~kobuki_mrac.bag.errors.BagError`, or an
+:class:`OSError` on a path the user gave): :func:`tool_main` reports it in one line on stderr with
+exit code 2; anything else is a bug and keeps its traceback. Output is written into a temporary
+folder by :func:`output_dir` and moved into place only when complete.
+"""
+
+import argparse
+import contextlib
+import datetime
+import json
+import math
+import os
+import shutil
+import sys
+import tempfile
+
+from kobuki_mrac.bag.errors import BagError
+from kobuki_mrac.bag.errors import os_error_line
+from kobuki_mrac.bag.errors import out_argument
+
+__all__ = ['UserError', 'ToolParser', 'tool_main', 'output_dir', 'write_json',
+           'default_run_dir']
+
+
+class UserError(Exception):
+    """A mistake of the user's: reported in one line, exit code 2."""
+
+
+class ToolParser(argparse.ArgumentParser):
+    """The parser of a subcommand module: a mistake becomes a :class:`UserError` (one line)."""
+
+    def error(self, message):
+        """Raise the mistake instead of printing the usage and exiting."""
+        raise UserError(f'{self.prog}: {message}')
+
+
+def tool_main(args, build_parser, run):
+    """
+    Run a subcommand module (``tune``, ``replay``, ``tune-gains``): parse, run, report mistakes.
+
+    Parameters
+    ----------
+    args : argparse.Namespace or list of str
+        The CLI namespace with ``rest`` (the remaining argv), or the argv list itself; a
+        leading ``--`` is dropped.
+    build_parser : callable
+        Returns the subcommand's :class:`ToolParser`.
+    run : callable
+        Takes the parsed options and does the work (writing through :func:`output_dir`).
+
+    Returns
+    -------
+    int
+        0 done (or ``--help``), 2 a user's mistake: one line on stderr, nothing written.
+
+    """
+    argv = list(args.rest if hasattr(args, 'rest') else args)
+    if argv[:1] == ['--']:
+        argv = argv[1:]
+    try:
+        if any(a in ('-h', '--help') for a in argv):
+            build_parser().print_help()
+            return 0
+        run(build_parser().parse_args(argv))
+    except (UserError, BagError, OSError) as exc:
+        # OSError: a path of the user's cannot be read or written (nothing was left behind)
+        msg = os_error_line(exc, out_argument(argv)) if isinstance(exc, OSError) else exc
+        print(f'kobuki_mrac: error: {msg}', file=sys.stderr)
+        return 2
+    return 0
+
+
+@contextlib.contextmanager
+def output_dir(path, overwrite=False):
+    """
+    Yield a temporary folder that becomes ``path`` only if the block succeeds.
+
+    Parameters
+    ----------
+    path : str
+        Target folder. It may exist only if empty (or with ``overwrite``).
+    overwrite : bool
+        Replace an existing non-empty folder.
+
+    Yields
+    ------
+    str
+        The temporary folder to write into.
+
+    """
+    path = os.path.abspath(path)
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise UserError(f'output {path} exists and is not a folder')
+    if os.path.isdir(path) and os.listdir(path) and not overwrite:
+        raise UserError(f'output folder {path} is not empty (use --overwrite to replace it)')
+    parent = os.path.dirname(path)
+    try:
+        os.makedirs(parent, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f'cannot create {parent}: {exc.strerror}') from None
+    try:
+        tmp = tempfile.mkdtemp(prefix='.' + os.path.basename(path) + '.', dir=parent)
+    except OSError as exc:
+        raise UserError(f'cannot write {path}: {exc.strerror}') from None
+    try:
+        yield tmp
+        if os.path.isdir(path):
+            shutil.rmtree(path)
+        os.replace(tmp, path)
+    except OSError as exc:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise UserError(f'cannot write {path}: {exc.strerror}') from None
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def _json_default(obj):
+    if hasattr(obj, 'tolist'):
+        return obj.tolist()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return str(obj)
+
+
+def write_json(path, data):
+    """
+    Write JSON (NaN and inf as null).
+
+    Parameters
+    ----------
+    path : str
+        File.
+    data : object
+        JSON-serializable data (numpy arrays allowed).
+
+    """
+    def clean(x):
+        if isinstance(x, float) and not math.isfinite(x):
+            return None
+        if isinstance(x, dict):
+            return {k: clean(v) for k, v in x.items()}
+        if isinstance(x, (list, tuple)):
+            return [clean(v) for v in x]
+        return x
+    with open(path, 'w') as f:
+        json.dump(clean(data), f, indent=2, default=_json_default)
+        f.write('\n')
+
+
+def default_run_dir(kind):
+    """
+    Return a new folder name ``runs/<date>-<time>-<kind>`` below the current directory.
+
+    Parameters
+    ----------
+    kind : str
+        What runs there (e.g. ``demo``).
+
+    Returns
+    -------
+    str
+        A path that does not exist yet.
+
+    """
+    stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
+    base = os.path.join(os.getcwd(), 'runs', f'{stamp}-{kind}')
+    path, i = base, 1
+    while os.path.exists(path):
+        i += 1
+        path = f'{base}-{i}'
+    return path
