@@ -1,0 +1,119 @@
+# Copyright 2026 The kobuki_mrac authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The import graph of kobuki_mrac: no circle, and nothing but the console entry imports the CLI.
+
+Every import of a kobuki_mrac module counts, also one inside a function and one named by a
+string (``importlib.import_module('kobuki_mrac.x')`` or a ``'kobuki_mrac.x'`` literal, as the
+CLI's table of delegated subcommands has).
+"""
+
+import ast
+from pathlib import Path
+
+PKG = Path(__file__).resolve().parents[1] / 'kobuki_mrac'
+CLI = 'kobuki_mrac.cli'
+
+#: Not yet switched to kobuki_mrac.tools.common / .results: they still import the temporary
+#: re-exports of kobuki_mrac.cli. Remove each entry once its module no longer imports the CLI.
+CLI_ALLOWLIST = {'kobuki_mrac.bench', 'kobuki_mrac.bringup'}
+
+
+def _modules():
+    out = {}
+    for path in sorted(PKG.rglob('*.py')):
+        parts = path.relative_to(PKG.parent).with_suffix('').parts
+        name = '.'.join(parts[:-1] if parts[-1] == '__init__' else parts)
+        out[name] = path
+    return out
+
+
+def _target(name, modules):
+    """Return the kobuki_mrac module an imported name stands for (a module or its package)."""
+    while name and name not in modules:
+        name = name.rpartition('.')[0]
+    return name or None
+
+
+def import_graph():
+    """Map each kobuki_mrac module to the kobuki_mrac modules it imports (anywhere in it)."""
+    modules = _modules()
+    graph = {}
+    for name, path in modules.items():
+        edges = set()
+        package = name if path.name == '__init__.py' else name.rpartition('.')[0]
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                base = node.module or ''
+                if node.level:
+                    up = package.split('.')[:len(package.split('.')) - node.level + 1]
+                    base = '.'.join(up + ([base] if base else []))
+                names = [f'{base}.{a.name}' for a in node.names] + [base]
+            elif isinstance(node, ast.Constant) and isinstance(node.value, str):
+                if node.value.startswith('kobuki_mrac.') and ' ' not in node.value:
+                    names = [node.value]
+            for n in names:
+                if n.startswith('kobuki_mrac'):
+                    t = _target(n, modules)
+                    # 'from kobuki_mrac.bag import tune' names the submodule, not the package
+                    if t is not None and t != name:
+                        edges.add(t)
+        graph[name] = edges
+    return graph
+
+
+def _cycles(graph):
+    """Return the circles found by a depth-first search, as lists of module names."""
+    found, state, stack = [], {}, []
+
+    def visit(n):
+        state[n] = 1
+        stack.append(n)
+        for m in sorted(graph.get(n, ())):
+            if state.get(m) == 1:
+                found.append(stack[stack.index(m):] + [m])
+            elif m not in state:
+                visit(m)
+        stack.pop()
+        state[n] = 2
+    for n in sorted(graph):
+        if n not in state:
+            visit(n)
+    return found
+
+
+def test_nothing_imports_the_cli():
+    graph = import_graph()
+    importers = sorted(n for n, edges in graph.items() if CLI in edges and n != CLI)
+    assert [n for n in importers if n not in CLI_ALLOWLIST] == []
+
+
+def test_no_import_circle():
+    graph = import_graph()
+    # the allowlisted modules' imports of the CLI are known and go once they are switched
+    for n in CLI_ALLOWLIST:
+        graph[n] = graph[n] - {CLI}
+    assert _cycles(graph) == []
+
+
+def test_the_checks_see_a_circle_and_a_cli_import():
+    """The graph has the edges of the code (also lazy and string ones); a circle is found."""
+    graph = import_graph()
+    assert 'kobuki_mrac.bag.tune' in graph[CLI]  # a string in the table of subcommands
+    assert CLI in graph['kobuki_mrac.bringup']  # an import inside a function
+    assert _cycles({'a': {'b'}, 'b': {'c'}, 'c': {'a'}}) == [['a', 'b', 'c', 'a']]
