@@ -40,8 +40,8 @@ from kobuki_mrac.bag import open_bag
 from kobuki_mrac.bag import read_series
 from kobuki_mrac.bag import select_topic
 from kobuki_mrac.bag import write_series_bag
-from kobuki_mrac.bag.reader import CMD_NAMES
-from kobuki_mrac.bag.reader import CMD_TYPES
+from kobuki_mrac.bag.topics import CMD_NAMES
+from kobuki_mrac.bag.topics import CMD_TYPES
 from kobuki_mrac.bag.writer import DEFAULT_T0_NS
 
 from _bags import EPUCK, needs_bags, RPM, TB3  # noqa: I100

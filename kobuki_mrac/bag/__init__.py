@@ -13,23 +13,23 @@
 # limitations under the License.
 
 """
-Bag input and output (issue 4): read command/odometry series, align them, record bags.
+Bag input and output: read command and odometry series, align them, record bags.
 
 ROS-free: only ``rosbags`` (and numpy, PyYAML) are used; no ``rclpy``.
 """
 
+from kobuki_mrac.bag.align import align_zoh
+from kobuki_mrac.bag.align import AlignedSeries
+from kobuki_mrac.bag.align import CMD_TIMEOUT
+from kobuki_mrac.bag.clock import ClockOffset
 from kobuki_mrac.bag.errors import BagError
-from kobuki_mrac.bag.reader import align_zoh
-from kobuki_mrac.bag.reader import AlignedSeries
-from kobuki_mrac.bag.reader import BagSeries
 from kobuki_mrac.bag.reader import BagSource
-from kobuki_mrac.bag.reader import ClockOffset
-from kobuki_mrac.bag.reader import CMD_TIMEOUT
 from kobuki_mrac.bag.reader import open_bag
-from kobuki_mrac.bag.reader import read_series
-from kobuki_mrac.bag.reader import select_topic
-from kobuki_mrac.bag.reader import TopicChoice
-from kobuki_mrac.bag.reader import TopicStats
+from kobuki_mrac.bag.series import BagSeries
+from kobuki_mrac.bag.series import read_series
+from kobuki_mrac.bag.series import TopicStats
+from kobuki_mrac.bag.topics import select_topic
+from kobuki_mrac.bag.topics import TopicChoice
 from kobuki_mrac.bag.writer import BagRecorder
 from kobuki_mrac.bag.writer import make_header
 from kobuki_mrac.bag.writer import make_odometry

@@ -33,10 +33,11 @@ import os
 import numpy as np
 
 from kobuki_mrac.bag.errors import BagError
-from kobuki_mrac.bag.reader import ODOM_TYPES
+from kobuki_mrac.bag.reader import ns_to_s
 from kobuki_mrac.bag.reader import open_bag
-from kobuki_mrac.bag.reader import read_series
-from kobuki_mrac.bag.reader import select_topic
+from kobuki_mrac.bag.series import read_series
+from kobuki_mrac.bag.topics import ODOM_TYPES
+from kobuki_mrac.bag.topics import select_topic
 from kobuki_mrac.core.kinematic import KinematicController
 from kobuki_mrac.core.model import KobukiLimits
 from kobuki_mrac.core.model import Theta

@@ -60,10 +60,10 @@ from typing import NamedTuple
 import numpy as np
 from scipy.optimize import least_squares
 
+from kobuki_mrac.bag.align import align_zoh
+from kobuki_mrac.bag.align import CMD_TIMEOUT
 from kobuki_mrac.bag.errors import BagError
-from kobuki_mrac.bag.reader import align_zoh
-from kobuki_mrac.bag.reader import CMD_TIMEOUT
-from kobuki_mrac.bag.reader import read_series
+from kobuki_mrac.bag.series import read_series
 from kobuki_mrac.core.model import Theta
 from kobuki_mrac.core.model import theta_set
 from kobuki_mrac.core.rls import arx_to_theta
