@@ -27,7 +27,6 @@ held at the sample). Outputs ``replay.csv``, ``report.json`` (RMS and max differ
 channel) and ``replay.png``.
 """
 
-import math
 import os
 
 import numpy as np
@@ -38,6 +37,7 @@ from kobuki_mrac.bag.reader import open_bag
 from kobuki_mrac.bag.series import read_series
 from kobuki_mrac.bag.topics import ODOM_TYPES
 from kobuki_mrac.bag.topics import select_topic
+from kobuki_mrac.core.angles import quaternion_to_yaw
 from kobuki_mrac.core.kinematic import KinematicController
 from kobuki_mrac.core.model import KobukiLimits
 from kobuki_mrac.core.model import Theta
@@ -93,26 +93,15 @@ def read_reference(path, topic=None):
                            f'(nav_msgs/msg/Odometry), i.e. a bag recorded from our chain; '
                            f'{path} has none')
         choice = select_topic(topics, topic, ODOM_TYPES, REF_NAMES, 'reference')
-        t, h, rows = [], [], []
-        for _, _, t_ns, msg in src.messages([choice.name], msgtypes=[choice.msgtype]):
-            st = msg.header.stamp
-            h.append(int(st.sec) * 1_000_000_000 + int(st.nanosec))
-            p = msg.pose.pose
-            q = p.orientation
-            yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y),
-                             q.w * q.w + q.x * q.x - q.y * q.y - q.z * q.z)
-            tw = msg.twist.twist
-            t.append(t_ns)
-            rows.append((p.position.x, p.position.y, yaw, tw.linear.x, tw.angular.z))
-    if not t:
+        t_ns, rows = src.read_rows({'ref': (choice.name, choice.msgtype)})['ref']
+    if not len(t_ns):
         raise BagError(f'reference topic {choice.name} has no messages')
-
-    def seconds(ns):
-        sec, nsec = np.divmod(np.asarray(ns, dtype=np.int64), 1_000_000_000)
-        return sec.astype(np.float64) + nsec.astype(np.float64) * 1e-9
-    t_s, h_s = seconds(t), seconds(h)
+    # rows: stamp, x, y, qx, qy, qz, qw, v, w (a zero stamp is NaN there, 0 here)
+    ref = np.column_stack([rows[:, 1], rows[:, 2], quaternion_to_yaw(*rows[:, 3:7].T),
+                           rows[:, 7], rows[:, 8]])
+    t_s, h_s = ns_to_s(t_ns), np.nan_to_num(rows[:, 0], nan=0.0)
     order = np.argsort(t_s, kind='stable')
-    return choice, t_s[order], h_s[order], np.asarray(rows, dtype=np.float64)[order]
+    return choice, t_s[order], h_s[order], ref[order]
 
 
 def _ref_samples(t_ref, ref):

@@ -1,0 +1,132 @@
+# Copyright 2026 The kobuki_mrac authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The figures of ``kobuki_mrac tune``: ``fit_v.png``, ``fit_w.png`` and ``rls.png``.
+
+A long bag has far more samples than a figure has pixels: each line is drawn through the
+smallest and the largest sample of each of :data:`BUCKETS` runs of samples (and a gap where a
+run has one), which looks the same at the figure's resolution and keeps drawing time bounded.
+"""
+
+import os
+
+import numpy as np
+
+__all__ = ['fit_figures', 'envelope', 'BUCKETS']
+
+#: Runs of samples per line (about one per pixel column of the 11-inch, 100 dpi figures).
+BUCKETS = 1000
+
+
+def envelope(t, y, buckets=BUCKETS):
+    """
+    Keep the first NaN, the minimum and the maximum of each of ``buckets`` runs of samples.
+
+    Parameters
+    ----------
+    t, y : numpy.ndarray
+        Times and values (NaN = no value).
+    buckets : int
+        Number of runs.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(t, y)`` at the kept samples, in time order (all of them when there are at most
+        ``3 * buckets``).
+
+    """
+    n = len(y)
+    if n <= 3 * buckets:
+        return t, y
+    size = -(-n // buckets)
+    yy = np.concatenate([y, np.full(size * buckets - n, np.nan)]).reshape(buckets, size)
+    nan = np.isnan(yy)
+    base = np.arange(buckets) * size
+    keep = [base + np.where(nan, np.inf, yy).argmin(axis=1),
+            base + np.where(nan, -np.inf, yy).argmax(axis=1),
+            (base + nan.argmax(axis=1))[nan.any(axis=1)]]
+    idx = np.unique(np.concatenate(keep))
+    idx = idx[idx < n]
+    return t[idx], y[idx]
+
+
+def fit_figures(ident, rls, folder, title=''):
+    """
+    Write ``fit_v.png``, ``fit_w.png`` and ``rls.png``.
+
+    Parameters
+    ----------
+    ident : Identification
+        From :func:`identify`.
+    rls : dict
+        From :func:`run_rls`.
+    folder : str
+        Output folder.
+    title : str
+        Figure title prefix.
+
+    """
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    a = ident.series
+    t0 = a['t'][0]
+    t = a['t'] - t0
+
+    def line(ax, x, y, *args, **kwargs):
+        return ax.plot(*envelope(x, y), *args, **kwargs)
+    for ch, unit in (('v', 'm/s'), ('w', 'rad/s')):
+        fig, axes = plt.subplots(2, 1, figsize=(11, 6.5), sharex=True,
+                                 gridspec_kw={'height_ratios': [3, 1]})
+        ax = axes[0]
+        ax.step(*envelope(t, a[f'{ch}_cmd']), where='post', color='0.6', lw=0.8,
+                label='command (held)')
+        line(ax, t, a[ch], 'k', lw=1.0, label='measured')
+        line(ax, t, a[f'{ch}_1step'], 'C0', lw=0.8, label='one-step prediction')
+        line(ax, t, a[f'{ch}_free'], 'C3', lw=0.8, label='free-run simulation')
+        f = ident.channels[ch]
+        ax.set_title(f'{title}{ch}: one-step R^2 {f["one_step"]["r2"]:.3f}, free-run R^2 '
+                     f'{f["free_run"]["r2"]:.3f} (delay {ident.delay_steps} samples)')
+        ax.set_ylabel(f'{ch} [{unit}]')
+        ax.legend(loc='upper right', fontsize=8)
+        ax.grid(True, alpha=0.3)
+        line(axes[1], t, a[f'{ch}_1step'] - a[ch], 'C0', lw=0.6, label='one-step error')
+        line(axes[1], t, a[f'{ch}_free'] - a[ch], 'C3', lw=0.6, label='free-run error')
+        axes[1].set_ylabel(f'error [{unit}]')
+        axes[1].set_xlabel('t [s] from the first odometry sample')
+        axes[1].legend(loc='upper right', fontsize=8)
+        axes[1].grid(True, alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(os.path.join(folder, f'fit_{ch}.png'), dpi=100)
+        plt.close(fig)
+
+    fig, axes = plt.subplots(3, 2, figsize=(11, 7.5), sharex=True)
+    tr = rls['t'] - t0
+    batch = ident.theta.as_array()
+    for i, ax in enumerate(axes.T.ravel()):
+        line(ax, tr, rls['theta'][:, i], 'C0', lw=1.0, label='RLS (online)')
+        ax.axhline(batch[i], color='C3', ls='--', lw=1.0, label='batch fit')
+        ax.set_ylabel(f'theta{i + 1}')
+        ax.grid(True, alpha=0.3)
+    axes[0, 0].legend(fontsize=8)
+    axes[-1, 0].set_xlabel('t [s]')
+    axes[-1, 1].set_xlabel('t [s]')
+    fig.suptitle(f'{title}RLS estimates over the bag (from kobuki_nominal, dt '
+                 f'{rls["dt"] * 1e3:.1f} ms)')
+    fig.tight_layout()
+    fig.savefig(os.path.join(folder, 'rls.png'), dpi=100)
+    plt.close(fig)
