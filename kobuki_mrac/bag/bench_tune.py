@@ -24,9 +24,9 @@ target prints PASS or MISS; a MISS prints where the time goes (a profile of that
 is left behind. Exit code 0 when every target passes, 1 otherwise.
 
 Targets (:data:`TARGETS`): ``tune`` at most 2x the bare read without figures and 3x with them;
-the 1-hour bag tuned (figures too) in under 60 s, with a peak memory that grows by less than a quarter of
-the growth of the bag's size from the 10-minute to the 1-hour bag (the messages are streamed,
-not held).
+the 1-hour bag tuned (figures too) in under 60 s, with a peak memory that grows by less than a
+quarter of the growth of the bag's size from the 10-minute to the 1-hour bag (the messages
+are streamed, not held).
 """
 
 import argparse
