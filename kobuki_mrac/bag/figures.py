@@ -28,6 +28,8 @@ __all__ = ['fit_figures', 'envelope', 'BUCKETS']
 
 #: Runs of samples per line (about one per pixel column of the 11-inch, 100 dpi figures).
 BUCKETS = 1000
+# zlib level 1: faster to write than the default 6, the files about 1.1x larger
+_PNG = {'compress_level': 1}
 
 
 def envelope(t, y, buckets=BUCKETS):
@@ -111,7 +113,7 @@ def fit_figures(ident, rls, folder, title=''):
         axes[1].legend(loc='upper right', fontsize=8)
         axes[1].grid(True, alpha=0.3)
         fig.tight_layout()
-        fig.savefig(os.path.join(folder, f'fit_{ch}.png'), dpi=100)
+        fig.savefig(os.path.join(folder, f'fit_{ch}.png'), dpi=100, pil_kwargs=_PNG)
         plt.close(fig)
 
     fig, axes = plt.subplots(3, 2, figsize=(11, 7.5), sharex=True)
@@ -128,5 +130,5 @@ def fit_figures(ident, rls, folder, title=''):
     fig.suptitle(f'{title}RLS estimates over the bag (from kobuki_nominal, dt '
                  f'{rls["dt"] * 1e3:.1f} ms)')
     fig.tight_layout()
-    fig.savefig(os.path.join(folder, 'rls.png'), dpi=100)
+    fig.savefig(os.path.join(folder, 'rls.png'), dpi=100, pil_kwargs=_PNG)
     plt.close(fig)

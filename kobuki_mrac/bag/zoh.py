@@ -117,6 +117,9 @@ class Grid(NamedTuple):
     u: np.ndarray          # (pieces, 2) command held over the piece
     u_mean: np.ndarray     # (steps, 2) time-averaged command over the step
     u_start: np.ndarray    # (steps, 2) command held at t[k] (for the figures)
+    neg_rem: np.ndarray    # -rem, and -(rem + length): the kernel's exponents times tau
+    neg_end: np.ndarray
+    u_col: tuple           # the two columns of u, contiguous
 
 
 def _command_breakpoints(cmd_t, cmd_v, cmd_w, delay, timeout):
@@ -183,13 +186,16 @@ def build_grid(t, cmd_t, cmd_v, cmd_w, delay, timeout, gap):
         np.zeros((0, 2))
     jk = np.searchsorted(bp_t, t[steps], side='right') - 1
     u_start = np.where((jk >= 0)[:, None], bp_u[np.clip(jk, 0, None)], 0.0)
-    return Grid(steps, dt, own, rem, length, u, u_mean, u_start)
+    return Grid(steps, dt, own, rem, length, u, u_mean, u_start, -rem, -(rem + length),
+                (np.ascontiguousarray(u[:, 0]), np.ascontiguousarray(u[:, 1])))
 
 
 def kernel_sum(grid, c, tau):
     """Integral of the command of channel ``c`` over each step with the model kernel."""
-    w = np.exp(-grid.rem / tau) - np.exp(-(grid.rem + grid.length) / tau)
-    return np.bincount(grid.owner, weights=w * grid.u[:, c], minlength=len(grid.k))
+    w = np.exp(grid.neg_rem / tau)
+    w -= np.exp(grid.neg_end / tau)
+    w *= grid.u_col[c]
+    return np.bincount(grid.owner, weights=w, minlength=len(grid.k))
 
 
 def predict(p, grid, c, y0, coup):
