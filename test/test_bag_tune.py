@@ -28,19 +28,13 @@ from rosbags.rosbag2 import Writer
 import yaml
 
 from kobuki_mrac import cli
-from kobuki_mrac.bag import BagRecorder
-from kobuki_mrac.bag import make_odometry
-from kobuki_mrac.bag import make_twist
+from kobuki_mrac.bag import read_series
 from kobuki_mrac.bag import write_series_bag
-from kobuki_mrac.bag.writer import DEFAULT_T0_NS
+from kobuki_mrac.bag.identify import run_rls
 from kobuki_mrac.core.base import BaseEffects
-from kobuki_mrac.core.base import KobukiBase
-from kobuki_mrac.core.kinematic import KinematicController
-from kobuki_mrac.core.model import KobukiLimits
 from kobuki_mrac.core.model import theta_set
-from kobuki_mrac.core.mrac import MracCompensator
+from kobuki_mrac.core.scenarios import get_scenario
 from kobuki_mrac.core.sim import excite_open_loop
-from kobuki_mrac.core.trajectory import Circle
 
 from _bags import EPUCK, needs_bags, RPM, TB3  # noqa: I100
 
@@ -283,59 +277,72 @@ def test_bad_input(tmp_path, capsys):
 # Replay
 
 
-def _chain_bag(path, mode='mrac', duration=20.0):
-    """Run our chain on the simulated base and record odom, cmd_vel and the reference."""
-    dt = 0.02
-    limits = KobukiLimits()
-    theta0 = theta_set('kobuki_nominal')
-    base = KobukiBase(_theta_true(), limits, BaseEffects(velocity_noise=(0.002, 0.005)))
-    traj = Circle()
-    kin = KinematicController(limits=limits)
-    comp = MracCompensator(theta0, mode, limits=limits, dt=dt)
-    comp.reset((0.0, 0.0))
-    with BagRecorder(path) as rec:
-        rec.add_topic('/trajectory/reference', 'nav_msgs/msg/Odometry')
-        rec.add_topic('/odom', 'nav_msgs/msg/Odometry')
-        rec.add_topic('/cmd_vel', 'geometry_msgs/msg/Twist')
-        for k in range(int(duration / dt)):
-            t = k * dt
-            t_ns = DEFAULT_T0_NS + k * 20_000_000
-            m = base.measure()
-            ref = traj.sample(t)
-            rec.write('/trajectory/reference', t_ns,
-                      make_odometry(None, ref.x, ref.y, ref.yaw, ref.v, ref.w, stamp_ns=t_ns))
-            rec.write('/odom', t_ns, make_odometry(None, m.x, m.y, m.yaw, m.v, m.w,
-                                                   stamp_ns=t_ns))
-            ko = kin.update(t, (m.x, m.y, m.yaw), ref, (m.v, m.w))
-            out = comp.update(t, (m.v, m.w), (ko.v_c, ko.w_c))
-            rec.write('/cmd_vel', t_ns, make_twist(out.v_cmd, out.w_cmd))
-            base.command(t, out.v_cmd, out.w_cmd)
-            base.step(dt)
-    return path
+@pytest.fixture(scope='module')
+def chain_bag(tmp_path_factory):
+    """Record a lockstep run of our node chain (``kobuki_mrac bringup --record``)."""
+    root = tmp_path_factory.mktemp('chain')
+    rc = cli.main(['bringup', '--lockstep', '--scenario', 'kobuki-eight', '--duration', '8',
+                   '--out', str(root / 'run'), '--record', str(root / 'bag'), '--no-plots'])
+    assert rc == 0
+    return root / 'bag'
 
 
-def test_replay(tmp_path, capsys):
-    bag = _chain_bag(tmp_path / 'chain')
-    rc = cli.main(['replay', str(bag), '--out', str(tmp_path / 'same'), '--mode', 'mrac'])
+@pytest.mark.ros
+def test_replay_of_a_recorded_chain(chain_bag, tmp_path, capsys):
+    """Replay gives back the commands the chain sent (same core code on the same inputs)."""
+    theta0 = [str(x) for x in get_scenario('kobuki-eight').theta0.as_array()]
+    rc = cli.main(['replay', str(chain_bag), '--out', str(tmp_path / 'same'), '--mode', 'mrac',
+                   '--theta0', *theta0])
     out, err = capsys.readouterr()
     assert rc == 0, err
     report = json.loads((tmp_path / 'same' / 'report.json').read_text())
-    # the same chain offline reproduces the recorded commands (CDR stores doubles)
-    assert report['rms_diff_v'] < 1e-9 and report['rms_diff_w'] < 1e-9
-    assert report['samples'] == 1000
+    # rounding only (measured ~1e-14)
+    assert report['rms_diff_v'] < 1e-9 and report['rms_diff_w'] < 1e-9, report
+    n_odom = read_series(chain_bag).odom_stats.kept
+    assert report['samples'] >= n_odom - 2
     assert (tmp_path / 'same' / 'replay.png').stat().st_size > 1000
     csv = np.genfromtxt(tmp_path / 'same' / 'replay.csv', delimiter=',', names=True)
-    assert len(csv) == 1000 and 'v_cmd_replay' in csv.dtype.names
+    assert len(csv) == report['samples'] and 'v_cmd_replay' in csv.dtype.names
     # another mode commands something else
-    rc = cli.main(['replay', str(bag), '--out', str(tmp_path / 'kin'), '--mode', 'kinematic',
-                   '--no-plots'])
+    rc = cli.main(['replay', str(chain_bag), '--out', str(tmp_path / 'kin'), '--mode',
+                   'kinematic', '--no-plots'])
     capsys.readouterr()
     assert rc == 0
     kin = json.loads((tmp_path / 'kin' / 'report.json').read_text())
     assert kin['rms_diff_v'] > 1e-3 or kin['rms_diff_w'] > 1e-3
-    # a bag without a reference topic: a clear error, nothing written
+
+
+def test_replay_needs_a_reference(tmp_path, capsys):
+    """A bag without a reference topic: a clear error, nothing written."""
     plain = _small_bag(tmp_path / 'plain')
     rc = cli.main(['replay', str(plain), '--out', str(tmp_path / 'bad')])
     _, err = capsys.readouterr()
     assert rc == 2 and 'no reference topic' in err and err.count('\n') == 1
     assert not (tmp_path / 'bad').exists()
+
+
+# ------------------------------------------------------------------------------------------------
+# The online estimator
+
+
+def test_rls_uses_a_delay_over_10_samples(tmp_path, capsys):
+    """--delay takes 0..50 and the estimator uses it (it was cut to 10)."""
+    theta = _theta_true()
+    t = np.arange(3000) * 0.02
+    od, uv, uw = excite_open_loop(theta, t, 5, BaseEffects(velocity_noise=(0.002, 0.005)))
+    # the base acts on each command 12 samples (0.24 s) after it was received
+    bag = write_series_bag(tmp_path / 'd12', t, *od.T, uv, uw, cmd_t=t - 0.24)
+    series = read_series(bag)
+    scale = np.array([1.0, 1.0, 0.1, 1.0, 0.1, 1.0])  # couplings in 0.1
+
+    def error(delay):
+        final = np.array(run_rls(series, 0.02, delay)['final'])
+        return float(np.max(np.abs(final - theta.as_array()) / scale))
+    # measured: 0.0049 with the true delay, 0.32 with 10 samples
+    assert error(12) < 0.01
+    assert error(10) > 0.15
+    rc, out, err = _tune(capsys, bag, '--out', tmp_path / 'out', '--delay', '12', '--no-plots')
+    assert rc == 0, err
+    report = _outputs(tmp_path / 'out')[1]
+    assert report['delay']['steps'] == 12
+    assert report['rls']['final'] == run_rls(series, report['dt_median'], 12)['final']
