@@ -95,8 +95,9 @@ def test_round_trip_50hz(tmp_path, capsys):
     params, report = _check_outputs(tmp_path / 'out')
     est = np.array(report['theta'])
     true = theta.as_array()
-    # 5 % on the time and gain parameters, 0.01 absolute on the couplings (the brief); the
-    # fit reaches about 0.3 % and 0.0005 on this noise level (0.002 m/s, 0.005 rad/s).
+    # 5 % on the time and gain parameters, 0.01 absolute on the couplings (the accuracy
+    # required of tune); the fit reaches about 0.3 % and 0.0005 on this noise level (0.002 m/s,
+    # 0.005 rad/s).
     for i in (0, 1, 3, 5):
         assert est[i] == pytest.approx(true[i], rel=0.05), (i, est)
     for i in (2, 4):
