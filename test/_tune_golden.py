@@ -21,7 +21,10 @@ simulator does not change them) and the three recorded bags, each tuned with som
 depend on the paths or the clock: ``report.json`` (without ``bag``), ``params.yaml`` (without
 its header comment) and the printed lines. Run ``python test/_tune_golden.py`` to rewrite the
 file; the golden values were recorded from the code before the speed and structure changes
-of the bag tools, which must not change them.
+of the bag tools, which must not change them. The ``rls`` numbers (and the printed ``RLS
+final`` line) also depend on the online estimator of ``kobuki_mrac.core.rls``: the file keeps
+its default settings, and when they change those numbers are not compared (a separate test
+says to rewrite the file, after checking that nothing but them changed).
 """
 
 import contextlib
@@ -35,6 +38,7 @@ import yaml
 
 from kobuki_mrac.bag import write_series_bag
 from kobuki_mrac.bag.tune import main as tune_main
+from kobuki_mrac.core.rls import RlsGains
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _bags import EPUCK, RPM, TB3  # noqa: E402, I100
@@ -158,11 +162,16 @@ def tune_outputs(bag, extra, out):
     return {'report': report, 'params': params, 'stdout': lines}
 
 
+def rls_settings():
+    """Return the estimator's default settings, on which the ``rls`` numbers depend."""
+    return repr(RlsGains())
+
+
 def main():
     """Rewrite the golden file."""
     import tempfile
     with tempfile.TemporaryDirectory() as tmp:
-        golden = {}
+        golden = {'_rls_settings': rls_settings()}
         for name, (bag, extra) in make_cases(tmp).items():
             golden[name] = tune_outputs(bag, extra, Path(tmp) / f'out_{name}')
     GOLDEN.write_text(json.dumps(golden, indent=1, sort_keys=True) + '\n')

@@ -20,16 +20,27 @@ faster and restructured; numbers must agree to 1e-12 (relative, 1e-15 absolute),
 the printed lines exactly.
 """
 
+import copy
 import json
 import math
 
 import pytest
 
 from _bags import needs_bags  # noqa: I100
-from _tune_golden import GOLDEN, make_cases, tune_outputs  # noqa: I100
+from _tune_golden import GOLDEN, make_cases, rls_settings, tune_outputs  # noqa: I100
 
 _GOLDEN = json.loads(GOLDEN.read_text())
+_RLS_SETTINGS = _GOLDEN.pop('_rls_settings')
 _RECORDED = ('turtlebot3', 'epuck', 'raspimouse')
+
+
+def _compare(got, want):
+    """Differences; without the estimator's numbers when its settings changed."""
+    if rls_settings() != _RLS_SETTINGS:
+        for out in (got, want):
+            out['report'].pop('rls')
+            out['stdout'] = [ln for ln in out['stdout'] if not ln.startswith('RLS final')]
+    return _diff(got, want)
 
 
 def _diff(a, b, where=''):
@@ -59,7 +70,7 @@ def cases(tmp_path_factory):
 def test_generated_bag_matches_golden(name, cases, tmp_path):
     bag, extra = cases[name]
     got = tune_outputs(bag, extra, tmp_path / 'out')
-    assert _diff(got, _GOLDEN[name]) == []
+    assert _compare(got, copy.deepcopy(_GOLDEN[name])) == []
 
 
 @needs_bags
@@ -67,4 +78,9 @@ def test_generated_bag_matches_golden(name, cases, tmp_path):
 def test_recorded_bag_matches_golden(name, cases, tmp_path):
     bag, extra = cases[name]
     got = tune_outputs(bag, extra, tmp_path / 'out')
-    assert _diff(got, _GOLDEN[name]) == []
+    assert _compare(got, copy.deepcopy(_GOLDEN[name])) == []
+
+
+def test_golden_rls_settings_are_current():
+    """The estimator's defaults changed: rewrite the golden file (python test/_tune_golden.py)."""
+    assert rls_settings() == _RLS_SETTINGS

@@ -30,6 +30,10 @@ __all__ = ['fit_figures', 'envelope', 'BUCKETS']
 BUCKETS = 1000
 # zlib level 1: faster to write than the default 6, the files about 1.1x larger
 _PNG = {'compress_level': 1}
+# Fixed margins (a tight layout costs a third of the drawing time), fitted to the labels.
+_MARGINS_FIT = {'left': 0.07, 'right': 0.985, 'top': 0.95, 'bottom': 0.08, 'hspace': 0.08}
+_MARGINS_RLS = {'left': 0.07, 'right': 0.985, 'top': 0.93, 'bottom': 0.07, 'wspace': 0.2,
+                'hspace': 0.1}
 
 
 def envelope(t, y, buckets=BUCKETS):
@@ -112,7 +116,7 @@ def fit_figures(ident, rls, folder, title=''):
         axes[1].set_xlabel('t [s] from the first odometry sample')
         axes[1].legend(loc='upper right', fontsize=8)
         axes[1].grid(True, alpha=0.3)
-        fig.tight_layout()
+        fig.subplots_adjust(**_MARGINS_FIT)
         fig.savefig(os.path.join(folder, f'fit_{ch}.png'), dpi=100, pil_kwargs=_PNG)
         plt.close(fig)
 
@@ -129,6 +133,6 @@ def fit_figures(ident, rls, folder, title=''):
     axes[-1, 1].set_xlabel('t [s]')
     fig.suptitle(f'{title}RLS estimates over the bag (from kobuki_nominal, dt '
                  f'{rls["dt"] * 1e3:.1f} ms)')
-    fig.tight_layout()
+    fig.subplots_adjust(**_MARGINS_RLS)
     fig.savefig(os.path.join(folder, 'rls.png'), dpi=100, pil_kwargs=_PNG)
     plt.close(fig)

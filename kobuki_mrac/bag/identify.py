@@ -140,7 +140,7 @@ def _arx_initial(y0, y1, u_mean, coup, dt_med, nominal):
         th = arx_to_theta((a, b, g), (a, b, g), dt_med)
     except (ValueError, ZeroDivisionError):
         return nominal
-    return _clip_params((th.theta1, th.theta3, th.theta4))
+    return _clip_params(channel_params(th, 'v'))  # both channels were given the same map
 
 
 def _fit_channel(grid, c, y, coup_all, dt_med, nominal):

@@ -42,6 +42,7 @@ from rosbags.typesys import get_typestore
 from rosbags.typesys import Stores
 
 from kobuki_mrac.bag.errors import BagError
+from kobuki_mrac.core.angles import yaw_to_quaternion
 
 __all__ = [
     'BagRecorder', 'make_time', 'make_header', 'make_twist', 'make_twist_stamped',
@@ -213,9 +214,8 @@ def make_quaternion(yaw, typestore=None):
 
     """
     ts = typestore or default_typestore()
-    half = 0.5 * float(yaw)
-    return ts.types['geometry_msgs/msg/Quaternion'](x=0.0, y=0.0, z=math.sin(half),
-                                                    w=math.cos(half))
+    x, y, z, w = yaw_to_quaternion(float(yaw))
+    return ts.types['geometry_msgs/msg/Quaternion'](x=x, y=y, z=z, w=w)
 
 
 def _odometry_ns(t_ns, x, y, yaw, v, w, frame, child, ts):
