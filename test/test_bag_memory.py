@@ -19,9 +19,8 @@ Holding the deserialized messages takes about 4 times the bag's size (measured: 
 written bag); holding the raw messages, the bag's size. Measured on the 5-minute 50 Hz bag
 here (12.5 MB): ``read_series`` peaks at 0.52 of the bag's size (the code that kept a Python
 tuple per message: 0.98) and ``tune --no-plots`` at 0.84 (numpy arrays over the samples,
-about 700 bytes per odometry sample, against 830 bytes per sample of bag). The bounds are
-0.75 and 1.0 of the bag's size: a 2x regression of either fails, and so would holding the
-messages.
+and a few MB of fixed buffers). The bounds are 0.75 and 1.0 of the bag's size: a 2x
+regression of either fails, and so would holding the messages.
 """
 
 import contextlib
