@@ -58,7 +58,6 @@ import time
 import numpy as np
 
 from kobuki_mrac.app.simulation import simulate_supervised
-from kobuki_mrac.cli import output_dir, UserError, write_json
 from kobuki_mrac.core.martins import MartinsCompensator
 from kobuki_mrac.core.metrics import tracking_metrics
 from kobuki_mrac.core.model import KobukiLimits, Theta, theta_set
@@ -71,6 +70,7 @@ from kobuki_mrac.core.sim import (excite_open_loop, make_base, make_kinematic, S
 from kobuki_mrac.core.wheels import floor as wheel_floor
 from kobuki_mrac.core.wheels import Payload, step_response as wheel_step_response
 from kobuki_mrac.core.wheels import WheelBase, WheelPlant
+from kobuki_mrac.tools.common import output_dir, UserError, write_json
 
 __all__ = ['CONTROLLERS', 'MC_CONTROLLERS', 'SECTIONS', 'main', 'machine_info',
            'simulate_controller', 'tracking_scenarios', 'run_tracking',
@@ -587,7 +587,7 @@ def free_run_r2(theta, delay_steps, od, uv, uw, dt):
 def _identify_bag(path):
     """Identify a bag with the bag tools (the one place the bench calls them from)."""
     from kobuki_mrac.bag import read_series
-    from kobuki_mrac.bag.tune import identify
+    from kobuki_mrac.bag.identify import identify
     ident = identify(read_series(path), delay='auto')
     return ident.theta, ident.delay_steps, {
         ch: {'one_step': ident.channels[ch]['one_step'],

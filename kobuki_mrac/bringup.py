@@ -158,7 +158,7 @@ def _check_args(opts):
 
     import yaml
 
-    from kobuki_mrac.cli import UserError
+    from kobuki_mrac.tools.common import UserError
     from kobuki_mrac.core.scenarios import get_scenario
     given = {k for k in FLAG_DEFAULTS if getattr(opts, k) is not None}
     if opts.lockstep:
@@ -291,7 +291,7 @@ def run(opts):
     """
     import rclpy
 
-    from kobuki_mrac.cli import clip_window, write_results
+    from kobuki_mrac.tools.results import clip_window, write_results
     from kobuki_mrac.nodes.chain import build_chain, make_executor, run_chain
 
     sc = _check_args(opts)
@@ -451,8 +451,8 @@ def demo(args):
         Exit code.
 
     """
-    from kobuki_mrac.cli import _default_run_dir
-    out = os.path.abspath(args.out or _default_run_dir('demo'))
+    from kobuki_mrac.tools.common import default_run_dir
+    out = os.path.abspath(args.out or default_run_dir('demo'))
     opts = _parser().parse_args(['--scenario', 'kobuki-eight', '--lockstep', '--seed',
                                  str(args.seed), '--out', out] +
                                 (['--overwrite'] if args.overwrite else []))

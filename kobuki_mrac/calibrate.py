@@ -236,7 +236,7 @@ def _fake_node(mode, params_file, context):
 
 
 def _fake_params(path):
-    from kobuki_mrac.cli import UserError
+    from kobuki_mrac.tools.common import UserError
     import yaml
     try:
         with open(path) as f:
@@ -256,7 +256,7 @@ def _drive(opts, policy, bag_path, progress, observe=None):
     from rclpy.context import Context
 
     from kobuki_mrac.bag.writer import BagRecorder
-    from kobuki_mrac.cli import UserError
+    from kobuki_mrac.tools.common import UserError
     from kobuki_mrac.nodes.runner import make_executor
     ctx = Context()
     rclpy.init(context=ctx, args=['--ros-args', '-r', f'odom:={opts.odom_topic}', '-r',
@@ -369,7 +369,7 @@ def run(opts, progress=None, observe=None):
     """
     import numpy as np
 
-    from kobuki_mrac.cli import output_dir, UserError, write_json
+    from kobuki_mrac.tools.common import output_dir, UserError, write_json
     if progress is None:
         def progress(line):
             print(line, file=sys.stderr, flush=True)
@@ -446,7 +446,7 @@ def build_parser():
         One-line mistakes.
 
     """
-    from kobuki_mrac.cli import ToolParser
+    from kobuki_mrac.tools.common import ToolParser
     p = ToolParser(prog='kobuki_mrac calibrate',
                    description='Drive a bounded excitation inside a free square, record it, '
                    'identify theta and the delay, check the fit on a held-out part, write the '
@@ -492,11 +492,11 @@ def main(args):
         0 done, 2 a mistake or a refused/aborted run (one line, nothing written), 130 Ctrl-C.
 
     """
-    from kobuki_mrac.cli import tool_main
+    from kobuki_mrac.tools.common import tool_main
 
     def go(opts):
         if not (math.isfinite(opts.odom_timeout) and 0.02 <= opts.odom_timeout <= 0.6):
-            from kobuki_mrac.cli import UserError
+            from kobuki_mrac.tools.common import UserError
             raise UserError(f'--odom-timeout must be in [0.02, 0.6] s, got {opts.odom_timeout}')
         run(opts)
     try:

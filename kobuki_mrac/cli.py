@@ -39,15 +39,6 @@ from kobuki_mrac.tools.common import UserError
 from kobuki_mrac.tools.common import write_json
 from kobuki_mrac.tools.results import write_results
 
-# TEMPORARY re-export, to be removed: bench.py and bringup.py still import these helpers from
-# here; they live in kobuki_mrac.tools.common and kobuki_mrac.tools.results. Once those two
-# modules import them from there, delete these lines (and the allowlist of
-# test/test_import_structure.py); nothing may import kobuki_mrac.cli.
-from kobuki_mrac.tools.common import tool_main  # noqa: F401,I100
-from kobuki_mrac.tools.common import ToolParser  # noqa: F401
-from kobuki_mrac.tools.results import clip_window  # noqa: F401
-_default_run_dir = default_run_dir
-
 __all__ = ['main']
 
 

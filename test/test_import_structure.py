@@ -26,9 +26,8 @@ from pathlib import Path
 PKG = Path(__file__).resolve().parents[1] / 'kobuki_mrac'
 CLI = 'kobuki_mrac.cli'
 
-#: Not yet switched to kobuki_mrac.tools.common / .results: they still import the temporary
-#: re-exports of kobuki_mrac.cli. Remove each entry once its module no longer imports the CLI.
-CLI_ALLOWLIST = {'kobuki_mrac.bench', 'kobuki_mrac.bringup'}
+#: modules allowed to import the CLI: none (the console entry point is the only importer)
+CLI_ALLOWLIST = set()
 
 
 def _modules():

@@ -114,8 +114,9 @@ def test_chain_over_topics_matches_core_sim(ctx, kinematic, duration):
     sc = get_scenario('kobuki-eight')
     tr = _run(ctx, duration, scenario=sc.name, controller='mrac', kinematic=kinematic, seed=1,
               overrides={'fake_kobuki': _kobuki()})
-    ref = simulate_supervised(sc, SimConfig(controller='mrac', kinematic=kinematic, duration=duration,
-                                 seed=1, effects=BaseEffects.kobuki()))
+    ref = simulate_supervised(sc, SimConfig(controller='mrac', kinematic=kinematic,
+                                            duration=duration, seed=1,
+                                            effects=BaseEffects.kobuki()))
     assert len(tr) == len(ref)
     np.testing.assert_array_equal(tr['t'], ref['t'])
     window = (min(sc.window[0], duration / 3.0), duration)

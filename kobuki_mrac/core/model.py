@@ -34,30 +34,14 @@ from typing import NamedTuple, Optional
 
 import numpy as np
 
+from kobuki_mrac.core.angles import wrap_angle  # noqa: F401 (part of this module's API)
+
 __all__ = [
     'Theta', 'KobukiGeometry', 'KobukiLimits', 'THETA_SET_NAMES', 'theta_set',
     'velocity_dynamics', 'unicycle', 'robot_dynamics', 'rk4_step', 'jacobian',
     'equilibria', 'sdc_matrices', 'ideal_controller_params', 'saturate', 'wrap_angle',
     'Equilibrium', 'accel_limit', 'ideal_controller_params_zoh', 'zoh_ideal_tuple',
 ]
-
-
-def wrap_angle(a):
-    """
-    Wrap an angle to [-pi, pi).
-
-    Parameters
-    ----------
-    a : float
-        Angle [rad].
-
-    Returns
-    -------
-    float
-        The same direction in [-pi, pi).
-
-    """
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @dataclass(frozen=True)

@@ -31,6 +31,8 @@ from nav_msgs.msg import Odometry, Path
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+from kobuki_mrac.core import angles
+
 __all__ = ['OdomSample', 'yaw_to_quaternion', 'quaternion_to_yaw', 'stamp_to_ns', 'ns_to_stamp',
            'ns_to_sec', 'sec_to_ns', 'odometry_message', 'odometry_sample', 'reference_message',
            'twist_message', 'twist_stamped_message', 'twist_values', 'labelled_array',
@@ -84,8 +86,8 @@ def yaw_to_quaternion(yaw):
         ``(0, 0, sin(yaw / 2), cos(yaw / 2))``.
 
     """
-    half = 0.5 * yaw
-    return Quaternion(x=0.0, y=0.0, z=math.sin(half), w=math.cos(half))
+    x, y, z, w = angles.yaw_to_quaternion(float(yaw))
+    return Quaternion(x=x, y=y, z=z, w=w)
 
 
 def quaternion_to_yaw(q):
@@ -95,7 +97,8 @@ def quaternion_to_yaw(q):
     Parameters
     ----------
     q : geometry_msgs.msg.Quaternion
-        Any unit quaternion.
+        Any quaternion (not necessarily normalised: the formula is invariant to the norm, the
+        same as the bag tools use).
 
     Returns
     -------
@@ -103,7 +106,7 @@ def quaternion_to_yaw(q):
         Yaw in [-pi, pi] [rad].
 
     """
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    return angles.quaternion_to_yaw(q.x, q.y, q.z, q.w)
 
 
 def stamp_to_ns(stamp):
