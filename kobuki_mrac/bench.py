@@ -88,8 +88,8 @@ CONTROLLERS = {
 #: what the MRAC must beat on every kobuki-* scenario (mrac_dfl is ours, not a baseline)
 BASELINES = ('kinematic', 'fixed', 'martins')
 MC_CONTROLLERS = ('kinematic', 'fixed', 'mrac', 'martins')
-SECTIONS = ('tracking', 'robustness', 'montecarlo', 'identification', 'compute', 'latency',
-            'speed')
+SECTIONS = ('tracking', 'robustness', 'montecarlo', 'identification', 'velocity', 'compute',
+            'latency', 'speed')
 
 #: the targets of issue 5
 TARGETS = {
@@ -1526,6 +1526,13 @@ def evaluate_targets(results):
         if others:
             out.append(_target(f'Monte-Carlo failures of the baselines ({mc["kind"]}, for '
                                'information)', others, 'reported', None))
+    vel = results.get('velocity')
+    if vel:
+        for t in vel['targets']:
+            t = dict(t)
+            if t['status'] == 'MISS' and not t['note']:
+                t['note'] = 'see the velocity table'
+            out.append(t)
     comp = results.get('compute')
     if comp:
         med = comp['mrac']['median_us']
@@ -1786,6 +1793,14 @@ def markdown_report(results):
         parts.append(_md_table(['plant', 'channel', 't63 [s]', 'overshoot'], [
             (r['config'], r['channel'], _fmt(r['t63'], 2), f'{r["overshoot"] * 100:.1f} %')
             for r in steps]))
+    vel = results.get('velocity')
+    if vel:
+        parts.append('## Velocity tracking behind a velocity source (drop-in mode)\n')
+        parts.append('RMS of the measured minus the requested velocity (requested shifted by '
+                     'the one-packet delay), MRAC over pass-through, on the wheel-level base '
+                     'with every Kobuki effect on (the robot gains of config/nav2.yaml; the '
+                     "compensator's law, without the supervisor's warm-up).\n")
+        parts.append(vel['markdown'] + '\n')
     comp = results.get('compute')
     if comp:
         parts.append('## Compute\n')
@@ -2034,6 +2049,11 @@ def run_bench(a, log=print):
         res['identification'] = run_identification(40.0 if q else 120.0, a.seed + 1, log,
                                                    configs)
         res['step_responses'] = step_responses()
+    if 'velocity' in sections:
+        from kobuki_mrac.core.velocity_profiles import bench_section
+        res['velocity'] = bench_section()
+        for t in res['velocity']['targets']:
+            log(f'{t["target"]}: {t["value"]} {t["status"]}')
     if 'compute' in sections:
         steps = a.compute_steps if a.compute_steps is not None else (2000 if q else 20000)
         if steps < 1:

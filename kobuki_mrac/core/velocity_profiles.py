@@ -67,7 +67,8 @@ from kobuki_mrac.core.base import BaseEffects, KobukiBase
 from kobuki_mrac.core.model import KobukiLimits, theta_set
 from kobuki_mrac.core.mrac import MracCompensator, MracGains
 from kobuki_mrac.core.rls import RlsGains
-from kobuki_mrac.core.scenarios import PAYLOAD_FACTORS
+from kobuki_mrac.core.scenarios import PAYLOAD, PAYLOAD_FACTORS
+from kobuki_mrac.core.wheels import Payload, WheelBase, WheelPlant
 
 __all__ = ['OracleController', 'bench_section', 'PROFILE_NAMES', 'Profile', 'profiles',
            'held_request', 'TrackRun', 'track', 'tracking_rms', 'ProfileResult', 'benchmark',
@@ -462,8 +463,29 @@ class ProfileResult(NamedTuple):
     status: str
 
 
+def wheel_base(payload, seed):
+    """
+    Build the wheel-level benchmark base: a TurtleBot2, every Kobuki effect on.
+
+    Parameters
+    ----------
+    payload : bool
+        With the 5 kg payload of ``kobuki-payload`` (5 cm ahead of the axle).
+    seed : int
+        Noise seed.
+
+    Returns
+    -------
+    WheelBase
+        At rest at the origin.
+
+    """
+    plant = WheelPlant(payload=PAYLOAD if payload else Payload())
+    return WheelBase(plant, KobukiLimits(), BaseEffects.kobuki(), seed=seed)
+
+
 def benchmark(base_factory=None, seed=0, payloads=(False, True), names=PROFILE_NAMES,
-              gains=None, dt=0.02, delay_steps=1):
+              gains=None, dt=0.02, delay_steps=1, plant='wheels'):
     """
     Run every profile with and without the payload, pass-through and with the compensator.
 
@@ -483,6 +505,9 @@ def benchmark(base_factory=None, seed=0, payloads=(False, True), names=PROFILE_N
         Odometry period [s].
     delay_steps : int
         Command delay of the base [samples], for the metric.
+    plant : str
+        ``wheels`` (the default: :func:`wheel_base`; no oracle, its ratio is nan) or ``theta``
+        (``base_factory`` on the theta plant, with the oracle).
 
     Returns
     -------
@@ -491,6 +516,7 @@ def benchmark(base_factory=None, seed=0, payloads=(False, True), names=PROFILE_N
 
     """
     factory = base_factory if base_factory is not None else kobuki_base
+    plant_kind = plant
     mg, rg = gains if gains is not None else dropin_gains()
     nominal = theta_set('kobuki_nominal')
     theta0 = nominal.scaled(_ESTIMATE_ERROR)
@@ -502,7 +528,13 @@ def benchmark(base_factory=None, seed=0, payloads=(False, True), names=PROFILE_N
             plant = payload_theta(nominal) if payload else nominal
             rms = {}
             for mode in ('kinematic', 'mrac', 'oracle'):
-                base = factory(plant, seed)
+                if plant_kind == 'wheels':
+                    if mode == 'oracle':
+                        rms[mode] = (math.nan, math.nan)
+                        continue
+                    base = wheel_base(payload, seed)
+                else:
+                    base = factory(plant, seed)
                 if mode == 'oracle':
                     comp = OracleController(base, KobukiLimits(), dt)
                 else:
