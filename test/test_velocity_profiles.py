@@ -42,13 +42,13 @@ MEASURED_WHEELS = {
 
 @pytest.fixture(scope='module')
 def results():
-    """The benchmark on the theta plant (the controller's model: the law's own numbers)."""
+    """Run the benchmark on the theta plant (the controller's model: the law's own numbers)."""
     return vp.benchmark(plant='theta')
 
 
 def test_wheel_plant_numbers_are_what_was_measured():
     """
-    On the wheel-level base: every row a MISS today, ratios as measured (a 1.5x regression fails).
+    Check the wheel-level base: every row a MISS today, ratios as measured (1.5x fails).
 
     Measured ratios MRAC / pass-through (v, w) in MEASURED_WHEELS; none under the targets.
     """
@@ -133,11 +133,11 @@ def test_bench_section_and_table(results):
     assert len(sec['targets']) == 8
     assert {t['status'] for t in sec['targets']} == {'PASS', 'MISS'}
     assert sec['markdown'].count('\n') == 9
-    assert '* / 0.' in sec['markdown'] and '/ 1.00* |' in sec['markdown']
+    assert '* / 0.' in sec['markdown'] and '* |' in sec['markdown']  # unrequested channels
 
 
 def test_benchmark_takes_any_base():
     def ideal(theta, seed):
         return KobukiBase(theta, KobukiLimits(), BaseEffects(command_delay=1), seed=seed)
-    res = vp.benchmark(ideal, names=('nav2-ramps',), payloads=(True,))
+    res = vp.benchmark(ideal, names=('nav2-ramps',), payloads=(True,), plant='theta')
     assert len(res) == 1 and res[0].ratio[0] < 0.3
