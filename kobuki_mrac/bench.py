@@ -75,7 +75,8 @@ from kobuki_mrac.tools.common import output_dir, UserError, write_json
 __all__ = ['CONTROLLERS', 'MC_CONTROLLERS', 'SECTIONS', 'main', 'machine_info',
            'simulate_controller', 'tracking_scenarios', 'run_tracking',
            'draw_montecarlo', 'run_montecarlo', 'run_compute', 'run_latency', 'run_speed',
-           'evaluate_targets', 'markdown_report']
+           'evaluate_targets', 'markdown_report', 'tracking_markdown', 'run_robustness',
+           'run_identification', 'recovery_time', 'free_run_r2']
 
 #: controllers of the tracking section: key -> label
 CONTROLLERS = {
@@ -1678,6 +1679,54 @@ def _md_table(header, rows):
     return '\n'.join(lines) + '\n'
 
 
+def tracking_markdown(rows):
+    """
+    Format the tracking rows as Markdown (``bench.md`` and the README's results table).
+
+    Parameters
+    ----------
+    rows : list of dict
+        From :func:`run_tracking`.
+
+    Returns
+    -------
+    str
+        An explanatory paragraph and the table.
+
+    """
+    parts = []
+    parts.append("Over each scenario's window, every Kobuki sensing effect on. **odom**: the "
+                 'position error the controller can act on (odometry pose against the '
+                 'reference); **true**: true pose against the reference; **drift**: '
+                 'odometry pose against the true pose (encoder and gyro drift: no '
+                 'controller can act on it); TV: total variation per second of the '
+                 'commands (v [m/s^2], w [rad/s^2]); recovery: time after a fault until the '
+                 f'odometry error stays below {RECOVERY_ERROR * 100:g} cm. The MRAC runs '
+                 'with the adaptation supervisor (fallbacks counted).\n')
+    body = []
+    for r in rows:
+        win = f'{r["window"][0]:g}-{r["window"][1]:g}'
+        first = True
+        for k, m in r['controllers'].items():
+            rms = _mm(m['rms'], 2)
+            if k == 'mrac':
+                rms = f'**{rms}**'
+            rec = m.get('recovery')
+            body.append((f'`{r["scenario"]}`' if first else '',
+                         r['plant'] if first else '', win if first else '',
+                         CONTROLLERS.get(k, k), rms, _mm(m['max'], 1),
+                         _mm(m['rms_true'], 2), _mm(m['rms_drift'], 2),
+                         _fmt(m['tv_v'], 2), _fmt(m['tv_w'], 2),
+                         '' if rec is None else _fmt(rec, 2),
+                         '' if m.get('fallbacks') is None else m['fallbacks']))
+            first = False
+    parts.append(_md_table(['scenario', 'plant', 'window [s]', 'controller',
+                            'odom RMS [mm]', 'odom max [mm]', 'true RMS [mm]',
+                            'drift RMS [mm]', 'TV v', 'TV w', 'recovery [s]',
+                            'fallbacks'], body))
+    return '\n'.join(parts)
+
+
 def markdown_report(results):
     """
     Format the results as Markdown (the tables of ``bench.md``, also printed).
@@ -1708,35 +1757,7 @@ def markdown_report(results):
     rows = results.get('tracking')
     if rows:
         parts.append('## Tracking\n')
-        parts.append("Over each scenario's window, every Kobuki sensing effect on. **odom**: the "
-                     'position error the controller can act on (odometry pose against the '
-                     'reference); **true**: true pose against the reference; **drift**: '
-                     'odometry pose against the true pose (encoder and gyro drift: no '
-                     'controller can act on it); TV: total variation per second of the '
-                     'commands (v [m/s^2], w [rad/s^2]); recovery: time after a fault until the '
-                     f'odometry error stays below {RECOVERY_ERROR * 100:g} cm. The MRAC runs '
-                     'with the adaptation supervisor (fallbacks counted).\n')
-        body = []
-        for r in rows:
-            win = f'{r["window"][0]:g}-{r["window"][1]:g}'
-            first = True
-            for k, m in r['controllers'].items():
-                rms = _mm(m['rms'], 2)
-                if k == 'mrac':
-                    rms = f'**{rms}**'
-                rec = m.get('recovery')
-                body.append((f'`{r["scenario"]}`' if first else '',
-                             r['plant'] if first else '', win if first else '',
-                             CONTROLLERS.get(k, k), rms, _mm(m['max'], 1),
-                             _mm(m['rms_true'], 2), _mm(m['rms_drift'], 2),
-                             _fmt(m['tv_v'], 2), _fmt(m['tv_w'], 2),
-                             '' if rec is None else _fmt(rec, 2),
-                             '' if m.get('fallbacks') is None else m['fallbacks']))
-                first = False
-        parts.append(_md_table(['scenario', 'plant', 'window [s]', 'controller',
-                                'odom RMS [mm]', 'odom max [mm]', 'true RMS [mm]',
-                                'drift RMS [mm]', 'TV v', 'TV w', 'recovery [s]',
-                                'fallbacks'], body))
+        parts.append(tracking_markdown(rows))
     rob = results.get('robustness')
     if rob:
         parts.append('## Robustness family (wheel plant, kobuki-eight)\n')
