@@ -339,9 +339,10 @@ def test_rls_uses_a_delay_over_10_samples(tmp_path, capsys):
     def error(delay):
         final = np.array(run_rls(series, 0.02, delay)['final'])
         return float(np.max(np.abs(final - theta.as_array()) / scale))
-    # measured: 0.0049 with the true delay, 0.32 with 10 samples
+    # measured: 0.0049 with the true delay, 0.090 with 10 samples (0.32 with the former 4 s
+    # memory of the estimator)
     assert error(12) < 0.01
-    assert error(10) > 0.15
+    assert error(10) > 0.045
     rc, out, err = _tune(capsys, bag, '--out', tmp_path / 'out', '--delay', '12', '--no-plots')
     assert rc == 0, err
     report = _outputs(tmp_path / 'out')[1]

@@ -31,6 +31,7 @@ import os
 
 import numpy as np
 
+from kobuki_mrac.app.supervisor import AdaptationSupervisor
 from kobuki_mrac.bag.errors import BagError
 from kobuki_mrac.bag.reader import ns_to_s
 from kobuki_mrac.bag.reader import open_bag
@@ -187,6 +188,8 @@ def replay(path, mode='mrac', theta0=None, limits=None, ref_topic=None, cmd_topi
     limits = limits or KobukiLimits()
     kin = KinematicController(limits=limits)
     comp = MracCompensator(theta0, mode, limits=limits, dt=dt)
+    # the node's adaptation supervisor, so that the replay computes what the node computed
+    sup = AdaptationSupervisor(dt=dt)
     k0 = use[0]
     comp.reset((float(series.odom_v[k0]), float(series.odom_w[k0])))
     rows = np.full((len(use), len(_COLUMNS)), np.nan)
@@ -197,6 +200,7 @@ def replay(path, mode='mrac', theta0=None, limits=None, ref_topic=None, cmd_topi
         x = (float(series.odom_v[k]), float(series.odom_w[k]))
         ko = kin.update(float(t[k]), q, sample, x)
         out = comp.update(float(t[k]), x, (ko.v_c, ko.w_c))
+        sup.update(float(t[k]), (ko.v_c, ko.w_c), out, comp)
         rows[i] = (t[k], q[0], q[1], q[2], x[0], x[1], r[0], r[1], r[2], r[3], r[4],
                    ko.v_c, ko.w_c, ko.e1, ko.e2, ko.e3, rec_v[k], rec_w[k], out.v_cmd,
                    out.w_cmd)
