@@ -117,6 +117,7 @@
       recover_time_max: 60.0
       relapse_window: 10.0
       max_relapses: 1
+      prediction_triggers: false
       warmup: 2.0
     theta0: [0.325, 0.2, 0.0, 1.0, 0.0, 1.0]
 /**/fake_kobuki:

@@ -48,6 +48,7 @@
       recover_time_max: 60.0
       relapse_window: 10.0
       max_relapses: 1
+      prediction_triggers: false
       warmup: 2.0
     # the nominal Kobuki, an assumption: run `kobuki_mrac calibrate` and overlay its theta0
     theta0: [0.25, 0.25, 0.0, 1.0, 0.0, 1.0]

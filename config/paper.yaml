@@ -113,6 +113,7 @@
       recover_time_max: 60.0
       relapse_window: 10.0
       max_relapses: 1
+      prediction_triggers: false
       warmup: 2.0
     theta0: [0.25, 0.25, 0.0, 1.0, 0.0, 1.0]
 /**/fake_kobuki:

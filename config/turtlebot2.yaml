@@ -119,6 +119,7 @@
       recover_time_max: 60.0
       relapse_window: 10.0
       max_relapses: 1
+      prediction_triggers: false
       warmup: 2.0
     # the nominal Kobuki: identify yours with `kobuki_mrac tune BAG`
     theta0: [0.25, 0.25, 0.0, 1.0, 0.0, 1.0]

@@ -44,10 +44,24 @@ _FIELDS = {f.name for f in fields(SupervisorParams)}
 
 
 def _params(**kw):
-    """Supervisor parameters starting in the adaptive state (no warm-up) unless given."""
+    """
+    Supervisor parameters starting in the adaptive state (no warm-up) unless given.
+
+    The state-machine tests drive it with synthetic prediction errors: they let the prediction
+    error trigger (``prediction_triggers``; by default it only gates engaging and recovering).
+    """
     if 'warmup' in _FIELDS:
         kw.setdefault('warmup', 0.0)
+    kw.setdefault('prediction_triggers', True)
     return SupervisorParams(**kw)
+
+
+def test_prediction_error_alone_does_not_fall_back_by_default():
+    """By default a large prediction error is reported but is no reason to fall back."""
+    sup, comp = AdaptationSupervisor(SupervisorParams(warmup=0.0), DT), _FakeComp()
+    _feed(sup, comp, 0, 300, err=lambda k: (1.0, 1.0))
+    assert sup.state == 'adaptive' and 'prediction_v' in sup.reasons
+    assert not [c for c in comp.calls if c[0] == 'fall_back']
 
 
 class _FakeRls:

@@ -40,18 +40,18 @@ It starts in **warm-up**: the pass-through (``u_ref = u_c``) while the estimator
 data, until its prediction error has been clear for ``warmup`` seconds (a prior estimate far
 from the base, the nominal one on a stiff base for instance, would otherwise drive the
 certainty-equivalence law into seconds of chatter before the estimate converges). Then the
-adaptive law takes over. On chatter, saturation or prediction error it falls back to the fixed
-compensator on the last good estimate (the newest estimate recorded at least one window before
-the evidence began, else the initial one) and keeps the estimator running; if the command still
-chatters in the fixed law for a window, it goes on to the pass-through (``u_ref = u_c``, the
-kinematic-only command; later fallbacks go straight there). It returns to the adaptive law, the
-estimator restarted from the last good estimate, when every piece of evidence has been clear for
-``recover_time``; the evidence window is kept across that switch, so that a relapse is seen
-within a fraction of a window. Each relapse within ``relapse_window`` of a recovery doubles the
-recovery time (up to ``recover_time_max``), and after ``max_relapses`` relapses in a row the
-fallback is latched until :meth:`reset` (a plant the adaptation cannot handle stays on the safe
-law instead of cycling). Every change is reported with its reasons (the node puts them in
-``/diagnostics``).
+adaptive law takes over. On chatter or saturation (the prediction error only with
+``prediction_triggers``) it falls back to the fixed compensator on the last good estimate (the
+newest estimate recorded at least one window before the evidence began, else the initial one)
+and keeps the estimator running; if the command still chatters in the fixed law for a window, it
+goes on to the pass-through (``u_ref = u_c``, the kinematic-only command; later fallbacks go
+straight there). It returns to the adaptive law, the estimator restarted from the last good
+estimate, when every piece of evidence has been clear for ``recover_time``; the evidence window
+is kept across that switch, so that a relapse is seen within a fraction of a window. Each
+relapse within ``relapse_window`` of a recovery doubles the recovery time (up to
+``recover_time_max``), and after ``max_relapses`` relapses in a row the fallback is latched
+until :meth:`reset` (a plant the adaptation cannot handle stays on the safe law instead of
+cycling). Every change is reported with its reasons (the node puts them in ``/diagnostics``).
 """
 
 from collections import deque
@@ -96,6 +96,10 @@ class SupervisorParams:
         A failure this soon after a recovery doubles the recovery time [s].
     max_relapses : int
         Relapses in a row after which the fallback stays (latched).
+    prediction_triggers : bool
+        Let the prediction error alone trigger a fallback (default False: it is reported; on
+        the wheel plant healthy runs reach 0.35 rad/s in the w channel and failing ones
+        0.40-0.91, no threshold separates them, while chatter and saturation do).
     warmup : float
         Clear evidence needed before the adaptive law engages at start [s]; 0 starts adaptive.
 
@@ -112,11 +116,13 @@ class SupervisorParams:
     recover_time_max: float = 60.0
     relapse_window: float = 10.0
     max_relapses: int = 1
+    prediction_triggers: bool = False
     warmup: float = 2.0
 
     def __post_init__(self):
-        if not isinstance(self.enabled, bool):
-            raise ValueError('supervisor enabled must be a bool')
+        for name in ('enabled', 'prediction_triggers'):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f'supervisor {name} must be a bool')
         for name in ('tv_floor', 'prediction_error_max'):
             try:
                 pair = tuple(float(x) for x in getattr(self, name))
@@ -126,7 +132,8 @@ class SupervisorParams:
                 raise ValueError(f'supervisor {name} needs two numbers > 0, got {pair}')
             object.__setattr__(self, name, pair)
         for f in fields(self):
-            if f.name in ('enabled', 'tv_floor', 'prediction_error_max', 'max_relapses'):
+            if f.name in ('enabled', 'tv_floor', 'prediction_error_max', 'max_relapses',
+                          'prediction_triggers'):
                 continue
             val = getattr(self, f.name)
             if not isinstance(val, (int, float)) or not math.isfinite(val) or val < 0.0 or (
@@ -338,10 +345,15 @@ class AdaptationSupervisor:
         self._bound.push(1.0 if (bv[0] or bv[1] or bw[0] or bw[1]) else 0.0)
         self._steps += 1
         evidence = self.evidence()
-        failing = any(e != 'bounds' for e in evidence)
+        # what falls back: chatter and saturation (and the prediction error if asked); what
+        # must be clear to engage and to recover: all of it but the bounds
+        warnings = ('bounds',) if p.prediction_triggers else \
+            ('bounds', 'prediction_v', 'prediction_w')
+        failing = any(e not in warnings for e in evidence)
+        unclear = any(e != 'bounds' for e in evidence)
         changed = False
         if self.state == 'warmup':
-            if failing or self._steps < self._n:
+            if unclear or self._steps < self._n:
                 self._clear_since = None
             else:
                 if self._clear_since is None:
@@ -380,6 +392,8 @@ class AdaptationSupervisor:
                     self.state = 'pass_through'
                     self._fixed_failed = True
                     changed = True
+            elif unclear:
+                self._clear_since = None
             else:
                 if self._clear_since is None:
                     self._clear_since = t

@@ -591,6 +591,8 @@ _SUPERVISOR_DOC = {
     'relapse_window': ('A failure this soon after a recovery doubles the recovery time [s].',
                        (0.0, 3600.0)),
     'max_relapses': ('Relapses in a row after which the fallback stays (latched).', (0, 100)),
+    'prediction_triggers': ('Let the prediction error alone trigger a fallback (default: '
+                            'reported only).', None),
     'warmup': ('Clear evidence needed before the adaptive law engages at start [s] (the '
                'pass-through until then); 0: start adaptive.', (0.0, 600.0)),
 }
