@@ -93,9 +93,10 @@ def identify_run(bag, end=None, source=''):
 
     """
     from kobuki_mrac.bag import tune
-    from kobuki_mrac.bag.reader import read_series
+    from kobuki_mrac.bag.identify import identify
+    from kobuki_mrac.bag.series import read_series
     series = read_series(bag, cmd_topic='/cmd_vel', odom_topic='/odom', end=end)
-    ident = tune.identify(series, delay='auto', timeout='auto')
+    ident = identify(series, delay='auto', timeout='auto')
     packets = int(round(ident.delay / PACKET))
     return ident, tune.params_yaml(ident.theta, packets, source), packets
 

@@ -103,7 +103,8 @@ def test_round_trip_50hz(tmp_path, capsys):
     for i in (2, 4):
         assert est[i] == pytest.approx(true[i], abs=0.01), (i, est)
     assert report['delay']['steps'] == 0
-    assert 'command_delay' not in params['fake_kobuki']['ros__parameters']
+    fake = params['fake_kobuki']['ros__parameters']
+    assert fake['command_delay'] == 0 and fake['plant'] == 'theta'  # the twin states both
     for ch in ('v', 'w'):
         assert report['fit'][ch]['free_run']['r2'] > 0.99
         assert report['fit'][ch]['verdict'] == 'good'

@@ -32,7 +32,7 @@ TRUTH = (0.5, 0.4, -0.01, 1.1, 0.02, 0.9)
 
 
 def _fake_params(tmp_path, name='fake.yaml', seed=3, **extra):
-    lines = ['fake_kobuki:', '  ros__parameters:', f'    theta: {list(TRUTH)}',
+    lines = ['fake_kobuki:', '  ros__parameters:', '    plant: theta', f'    theta: {list(TRUTH)}',
              '    effects: kobuki', '    command_delay: 1', f'    seed: {seed}']
     lines += [f'    {k}: {json.dumps(v)}' for k, v in extra.items()]
     path = tmp_path / name
@@ -96,7 +96,10 @@ def test_calibrate_real_time(tmp_path):
     assert res.held_out['v'] > 0.95 and res.held_out['w'] > 0.95, res.held_out
     # 50 Hz odometry in real time; late ticks of a loaded machine merge samples (1193 of 1550
     # measured with three other jobs on the two cores)
-    assert 0.5 * 31.0 / 0.02 < len(res.samples) <= 31.0 / 0.02 + 5
+    assert 0.5 * 31.0 / 0.02 < len(res.samples)
+    # and no sample twice: at most one per 20 ms of the recorded span
+    span = res.samples[-1, 0] - res.samples[0, 0]
+    assert len(res.samples) <= span / 0.02 + 2
 
 
 def test_calibrate_refuses_a_run_that_does_not_excite(tmp_path):

@@ -170,7 +170,7 @@ def params_yaml(theta, delay_packets, source=''):
     theta : Theta
         Identified parameters.
     delay_packets : int
-        Command delay in 20 ms packets (written for ``fake_kobuki`` when > 0).
+        Command delay in 20 ms packets (written for ``fake_kobuki``).
     source : str
         Written into the header comment.
 
@@ -182,9 +182,9 @@ def params_yaml(theta, delay_packets, source=''):
     """
     import yaml
     vals = [_r(x) for x in theta.as_array()]
-    fake = {'theta': list(vals)}  # a copy: no YAML alias, which rcl's parser rejects
-    if delay_packets > 0:
-        fake['command_delay'] = int(delay_packets)
+    # the twin is a theta plant (fake_kobuki's default is the wheel plant) with its delay; the
+    # values are a copy: no YAML alias, which rcl's parser rejects
+    fake = {'plant': 'theta', 'theta': list(vals), 'command_delay': int(delay_packets)}
     data = {'mrac_compensator': {'ros__parameters': {'theta0': vals}},
             'fake_kobuki': {'ros__parameters': fake}}
     stamp = datetime.datetime.now().isoformat(timespec='seconds')
