@@ -53,6 +53,8 @@
       zeta: 0.707
 /**/mrac_compensator:
   ros__parameters:
+    input_mode: paired  # u_c of kinematic_controller paired by stamp (nav2.yaml: velocity)
+    request_timeout: 0.5  # used in the velocity (drop-in) mode only
     control_period: 0.02
     enable_stamped_cmd_vel: false
     frame_id: base_footprint

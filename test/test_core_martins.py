@@ -19,12 +19,14 @@ Interface and safety of the output, the ideal law, adaptation toward the truth a
 payload of ``kobuki-payload``, and the comparison with the kinematic-only controller.
 """
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
 from kobuki_mrac.bench import simulate_controller
+from kobuki_mrac.core.base import BaseEffects
 from kobuki_mrac.core.martins import MartinsCompensator, MartinsGains
 from kobuki_mrac.core.metrics import tracking_metrics
 from kobuki_mrac.core.model import KobukiLimits, rk4_step, theta_set, velocity_dynamics
@@ -130,6 +132,11 @@ def test_gains_validate_themselves(kw):
         MartinsGains(**kw)
 
 
+def _theta_scenario(name):
+    """Return the scenario on the theta plant with ideal sensing (Martins' own model)."""
+    return dataclasses.replace(get_scenario(name), plant='theta', effects=BaseEffects())
+
+
 def test_adapts_toward_the_truth_on_kobuki_payload():
     """
     Check the estimate moves from theta0 toward the payload plant on ``kobuki-payload``.
@@ -140,7 +147,7 @@ def test_adapts_toward_the_truth_on_kobuki_payload():
     theta2_hat are within 20 % of the new truth, and each error is at most a quarter of the
     error of theta0 against the new truth (0.275 s and 0.3 s). Measured: 0.559 and 0.494.
     """
-    sc = get_scenario('kobuki-payload')
+    sc = _theta_scenario('kobuki-payload')
     tr = simulate(sc, SimConfig(controller='martins'))
     true = sc.theta_true_at(sc.duration)
     end = tr.data[-1]
@@ -160,7 +167,7 @@ def test_beats_kinematic_only(name):
     Kinematic-only is 43 mm (eight) and 122 mm (payload): the compensator must be at least
     five times better (it is about 2 mm and below).
     """
-    sc = get_scenario(name)
+    sc = _theta_scenario(name)
     rms = {c: tracking_metrics(simulate_controller(sc, c), sc.window)['rms_position']
            for c in ('kinematic', 'martins')}
     assert rms['martins'] < 0.2 * rms['kinematic'], rms

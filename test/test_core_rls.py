@@ -84,7 +84,7 @@ def test_recovers_theta_on_exciting_data(forgetting):
     Random commands held 0.1..0.8 s; start from kobuki_nominal (theta1 17 % and theta4 9 % off).
     """
     xs, us = _data(THETA_TRUE, 3000)
-    est = _run(RlsGains(forgetting=forgetting), xs, us)
+    est = _run(RlsGains(forgetting=forgetting, delay_steps=0), xs, us)  # data without delay
     _check_recovered(est.theta)
     assert est.n_updates > 2900
 

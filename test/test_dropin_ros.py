@@ -52,8 +52,10 @@ class _Harness:
         from kobuki_mrac.core.model import KobukiLimits, theta_set
         from kobuki_mrac.nodes import qos
         from kobuki_mrac.nodes.mrac_compensator import MracCompensatorNode
+        # the supervisor off: the node is compared with the ROS-free loop alone
         ps = [Parameter('use_sim_time', value=True), Parameter('input_mode', value='velocity'),
-              Parameter('enable_stamped_cmd_vel', value=stamped)]
+              Parameter('enable_stamped_cmd_vel', value=stamped),
+              Parameter('supervisor.enabled', value=False)]
         ps += [Parameter(k, value=v) for k, v in overrides.items()]
         self.comp = MracCompensatorNode(context=ctx, parameter_overrides=ps)
         self.node = Node('dropin_harness', context=ctx)

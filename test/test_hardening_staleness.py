@@ -256,6 +256,9 @@ def test_chain_stops_while_the_generator_hangs_and_converges_after(ctx):  # noqa
         # zeros at the control rate: one per period over the last 2.5 s (stamps on the grid)
         assert len({s for s, _, _ in stale}) >= 0.95 * 2.5 / 0.02
         assert comp.compensator.frozen and comp.counters['watchdog_trips'] == 1
+        # the wheel plant's firmware PID unwinds its integral (1 s integral time) before the
+        # base is at rest: measured 1.2 cm/s left 3 s after the hang, at rest by 5 s
+        _spin_until(ex, lambda: base.sim_time >= t0 + 5.0, timeout=60.0)
         assert abs(base.base.ground_truth.v) < 0.01 and abs(base.base.ground_truth.w) < 0.01
         ex.add_node(gen)
         t1 = base.sim_time

@@ -114,5 +114,5 @@ def test_the_checks_see_a_circle_and_a_cli_import():
     """The graph has the edges of the code (also lazy and string ones); a circle is found."""
     graph = import_graph()
     assert 'kobuki_mrac.bag.tune' in graph[CLI]  # a string in the table of subcommands
-    assert CLI in graph['kobuki_mrac.bringup']  # an import inside a function
+    assert 'kobuki_mrac.tools.results' in graph['kobuki_mrac.bringup']  # inside a function
     assert _cycles({'a': {'b'}, 'b': {'c'}, 'c': {'a'}}) == [['a', 'b', 'c', 'a']]

@@ -120,7 +120,7 @@ def test_launch_file_nodes_params_and_remaps_are_real(path):
 
     import rclpy
     from rclpy.context import Context
-    from rclpy.parameter import parameter_dict_from_yaml_file
+    from rclpy.parameter import Parameter, parameter_dict_from_yaml_file
     import yaml
 
     from kobuki_mrac.presets import file_parameters
@@ -137,7 +137,17 @@ def test_launch_file_nodes_params_and_remaps_are_real(path):
             assert n['pkg'] == 'kobuki_mrac' and n['exec'] in exes, n
             module, cls_name = NODE_CLASSES[n['exec']]
             cls = getattr(importlib.import_module(module), cls_name)
-            node = cls(context=ctx)
+            # the node as the launch file starts it: with its params files (read-only ones,
+            # the drop-in input mode for instance, decide its topics)
+            overrides = {}
+            for f in n['params_files']:
+                data = yaml.safe_load(Path(f).read_text())
+                keys = [k for k in data if file_parameters({k: data[k]}, n['name'])]
+                if keys:
+                    overrides.update(parameter_dict_from_yaml_file(f, use_wildcard=True,
+                                                                   target_nodes=keys))
+            node = cls(context=ctx, parameter_overrides=[
+                Parameter.from_parameter_msg(v) for v in overrides.values()])
             try:
                 assert n['name'] == node.get_name(), 'the params file keys use the node name'
                 declared = set(node.list_parameters([], 0).names)

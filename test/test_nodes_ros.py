@@ -239,10 +239,11 @@ def test_fake_base_stops_0_6_s_after_the_last_command(ctx):
 
     from kobuki_mrac.nodes.convert import stamp_to_ns
     from kobuki_mrac.nodes.fake_kobuki import FakeKobuki
+    # the timeout logic on the theta plant (a smooth first-order response to read it from)
     base = FakeKobuki(context=ctx, parameter_overrides=[
         Parameter('lockstep', value=True),
         Parameter('lockstep_autostart', value=False),
-        Parameter('lockstep_timeout', value=0.002)])
+        Parameter('lockstep_timeout', value=0.002), Parameter('plant', value='theta')])
     h = _Harness(ctx)
     pub = h.node.create_publisher(Twist, 'cmd_vel', 10)
     t_last = 1.0
@@ -264,9 +265,11 @@ def test_fake_base_stops_0_6_s_after_the_last_command(ctx):
         h.node.destroy_node()
         ex.shutdown()
     v = {t: o.v for t, o in h.gt.items()}
-    # last command at t = 0.98 s; the base executes it until 0.98 + 0.6 s, then stops
-    assert v[1.58] > 0.29 and v[1.6] >= v[1.58]  # still driven
-    assert v[1.7] < v[1.62] < v[1.6]  # stopped from t = 1.6 s
+    # last command at t = 0.98 s, executed a packet later; the base drops it once more than
+    # 0.6 s + one packet have passed (strictly): the period from 1.60 s still has it, the
+    # one from 1.62 s does not
+    assert v[1.58] > 0.29 and v[1.62] >= v[1.6] >= v[1.58]  # still driven
+    assert v[1.72] < v[1.64] < v[1.62]  # stopped from t = 1.62 s
     assert v[2.5] < 0.03
     assert base.base.n_timeouts == 1
     assert base.counters['lockstep_timeouts'] > 50  # the silent steps went by on the timeout
@@ -290,7 +293,9 @@ def test_stopping_the_chain_leaves_the_base_stopped(ctx):
         ex.remove_node(comp)
         comp.destroy_node()  # sends the zero command first
         t_stop = base.sim_time
-        _spin_until(ex, lambda: base.sim_time >= t_stop + 1.5)
+        # the wheel plant's PID unwinds its integral (1 s integral time): 1.5 cm/s are left
+        # 1.5 s after the stop (measured), so the base is judged 3 s after it
+        _spin_until(ex, lambda: base.sim_time >= t_stop + 3.0)
         assert len(h.cmds) > n and h.cmds[-1] == (0.0, 0.0)
         assert base.last_command == (0.0, 0.0)
         assert base.base.executing == (0.0, 0.0)

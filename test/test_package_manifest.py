@@ -43,8 +43,8 @@ ROSDEP = {
 }
 #: PyPI only (no rosdep key): installed with pip, see the README (apsw comes with rosbags)
 PIP_ONLY = {'rosbags', 'mcap', 'apsw'}
-_LOCAL = {'kobuki_mrac', 'test_nodes_ros', 'conftest', '_bags', 'ament_flake8', 'ament_pep257',
-          'setuptools'}
+_LOCAL = {'kobuki_mrac', 'test_nodes_ros', 'conftest', '_bags', '_tune_golden', 'ament_flake8',
+          'ament_pep257', 'setuptools'}
 
 
 def _imports(paths):

@@ -291,7 +291,9 @@ class MracCompensator:
 
     def set_rls_gains(self, rls_gains):
         """
-        Apply new estimator settings (restarts the estimator from its current estimate).
+        Apply new estimator settings (in place when the delay and offset settings agree).
+
+        Otherwise a new estimator starts from the current estimate.
 
         Parameters
         ----------
@@ -299,6 +301,11 @@ class MracCompensator:
             New settings.
 
         """
+        g = self.rls.gains
+        if (rls_gains.delay_steps, rls_gains.delay_max, rls_gains.offset_max) == \
+                (g.delay_steps, g.delay_max, g.offset_max):
+            self.rls.retune(rls_gains)  # what was learnt is kept
+            return
         theta = self.rls.theta
         self.rls = make_estimator(theta, self.dt, rls_gains)
         if hasattr(self, '_hist'):

@@ -371,6 +371,28 @@ class RlsEstimator:
         self._x_prev = None
         self._u_hist.clear()
 
+    def retune(self, gains):
+        """
+        Apply new settings keeping the estimate and the covariance.
+
+        Parameters
+        ----------
+        gains : RlsGains
+            Settings with the same ``delay_steps``, ``delay_max`` and ``offset_max`` (the
+            structure of the regression); others need a new estimator.
+
+        """
+        g = self.gains
+        if (gains.delay_steps, gains.delay_max, gains.offset_max) != \
+                (g.delay_steps, g.delay_max, g.offset_max):
+            raise ValueError('retune keeps the structure: delay and offset settings differ')
+        self.gains = gains
+        for ch in (self._v, self._w):
+            ch.lam = gains.forgetting
+            ch.p_max = gains.p_max
+        self._alpha_bounds = (math.exp(-self.dt / gains.tau_min),
+                              math.exp(-self.dt / gains.tau_max))
+
     @property
     def theta(self):
         """Return the current (projected) estimate, a :class:`Theta`."""
@@ -545,6 +567,12 @@ class DelaySearch:
         """Cut the data stream of every candidate."""
         for e in self._ests:
             e.interrupt()
+
+    def retune(self, gains):
+        """Apply new settings to every candidate (see :meth:`RlsEstimator.retune`)."""
+        for d, e in enumerate(self._ests):
+            e.retune(replace(gains, delay_steps=d))
+        self.gains = gains
 
     def update(self, t, x, u_applied):
         """
