@@ -44,7 +44,8 @@ def test_app_modules_import_only_the_core(rel):
 
 def test_calibrate_tool_uses_the_identification_through_one_function():
     text = (ROOT / 'kobuki_mrac' / 'calibrate.py').read_text()
-    assert text.count('from kobuki_mrac.bag import tune') == 1
-    assert text.count('tune.identify(') == 1
+    # one wrapper (identify_bag) holds the calls into the bag tools' identification
+    assert text.count('from kobuki_mrac.bag.identify import identify') == 1
+    assert text.count('identify(series') == 1
     assert 'kobuki_mrac.cli' not in ''.join(
         m for m in _imports(ROOT / 'kobuki_mrac' / 'app' / 'calibration.py'))

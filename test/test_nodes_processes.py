@@ -85,8 +85,15 @@ def test_the_four_executables_run_as_separate_processes(tmp_path):
         assert max(abs(v) for v, _ in cmds) <= 0.7 + 1e-9
         # stopping the compensator sends an explicit zero
         assert _stop(procs['mrac_compensator']) == 0
-        n = len(cmds)
-        spin_until(lambda: len(cmds) > n, 5.0)
+        # the listener did not spin while the process stopped: drain what queued up meanwhile
+        # (spin until nothing new came for 0.5 s), the zero is the last of it
+        last = [len(cmds), time.monotonic()]
+
+        def quiet():
+            if len(cmds) != last[0]:
+                last[:] = [len(cmds), time.monotonic()]
+            return time.monotonic() - last[1] > 0.5
+        spin_until(quiet, 10.0)
         assert cmds[-1] == (0.0, 0.0)
         for name in NAMES:
             assert _stop(procs[name]) == 0, (tmp_path / f'{name}.log').read_text()[-2000:]

@@ -61,6 +61,7 @@ one is replaced by zero and counted.
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
+from rclpy.duration import Duration
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
@@ -483,6 +484,8 @@ class MracCompensatorNode(Node):
         try:
             if self.context.ok():
                 self._publish_command(self._now_ns(), '', 0.0, 0.0)
+                # the process may exit right after: let the reliable readers take the zero
+                self._cmd_pub.wait_for_all_acked(Duration(seconds=0.5))
         except Exception as exc:  # never fail the shutdown over the zero command
             self.get_logger().warn(f'could not send the zero command on shutdown: {exc}')
         super().destroy_node()
