@@ -243,7 +243,9 @@ def test_fake_base_stops_0_6_s_after_the_last_command(ctx):
     base = FakeKobuki(context=ctx, parameter_overrides=[
         Parameter('lockstep', value=True),
         Parameter('lockstep_autostart', value=False),
-        Parameter('lockstep_timeout', value=0.002), Parameter('plant', value='theta')])
+        # 50 ms: an answer is never late on a loaded machine (2 ms was: the last command then
+        # landed a period late); the silent 1.6 s cost 4 s of wall time
+        Parameter('lockstep_timeout', value=0.05), Parameter('plant', value='theta')])
     h = _Harness(ctx)
     pub = h.node.create_publisher(Twist, 'cmd_vel', 10)
     t_last = 1.0
@@ -278,7 +280,9 @@ def test_fake_base_stops_0_6_s_after_the_last_command(ctx):
 def test_stopping_the_chain_leaves_the_base_stopped(ctx):
     from kobuki_mrac.nodes.chain import build_chain, wait_connected
     chain = build_chain('kobuki-eight', 'mrac', stamped=False, context=ctx,
-                        overrides={'fake_kobuki': {'lockstep_timeout': 0.005}})
+                        # 50 ms: no step without its command on a loaded machine (with 5 ms
+                        # the chain lost the path under load)
+                        overrides={'fake_kobuki': {'lockstep_timeout': 0.05}})
     h = _Harness(ctx)
     ex = _executor(ctx, *chain.nodes, h.node)
     comp = chain.compensator

@@ -218,6 +218,41 @@ def arx_to_theta(pv, pw, dt):
                  pw[2] / pw[1], t6)
 
 
+class _HotSettings:
+    """
+    The settings the per-sample update reads, unpacked once (the 50 Hz hot path).
+
+    :meth:`project3` is :func:`_project` for three parameters and no offset, operation for
+    operation (so bit for bit the same numbers), without building lists.
+    """
+
+    __slots__ = ('dead_zone', 'mr2', 'a_lo', 'a_hi', 'inv_gain_lo', 'inv_gain_hi',
+                 'inv_gain_none', 'c_max')
+
+    def __init__(self, g, alpha_bounds):
+        self.dead_zone = tuple(g.error_dead_zone)
+        self.mr2 = g.min_regressor * g.min_regressor
+        self.a_lo, self.a_hi = alpha_bounds
+        self.inv_gain_lo, self.inv_gain_hi = 1.0 / g.gain_max, 1.0 / g.gain_min
+        self.inv_gain_none = 1.0 / g.gain_min
+        self.c_max = g.coupling_max
+
+    def project3(self, p, dt):
+        """Return ``[alpha, beta, gamma]`` projected and ``(theta1|2, theta3|5, theta4|6)``."""
+        a = p[0]
+        a = self.a_lo if a < self.a_lo else a
+        a = self.a_hi if a > self.a_hi else a
+        inv_gain = (1.0 - a) / p[1] if p[1] > 0.0 else self.inv_gain_none
+        inv_gain = self.inv_gain_lo if inv_gain < self.inv_gain_lo else inv_gain
+        inv_gain = self.inv_gain_hi if inv_gain > self.inv_gain_hi else inv_gain
+        b = (1.0 - a) / inv_gain
+        c = p[2] / b
+        c = -self.c_max if c < -self.c_max else c
+        c = self.c_max if c > self.c_max else c
+        tc = -dt / math.log(a)
+        return [a, b, c * b], (tc * inv_gain, c, inv_gain)
+
+
 class _Channel:
     """One small RLS problem in plain floats (for n <= 4 faster than numpy)."""
 
@@ -361,6 +396,7 @@ class RlsEstimator:
         self._x_prev = None
         self._u_hist = deque(maxlen=int(g.delay_steps) + 1)
         self._alpha_bounds = (math.exp(-self.dt / g.tau_min), math.exp(-self.dt / g.tau_max))
+        self._hot = _HotSettings(g, self._alpha_bounds)
         self.n_updates = 0
         #: prior one-step prediction errors of the last sample, (v, w) [m/s, rad/s]
         self.prediction_error = (0.0, 0.0)
@@ -392,6 +428,7 @@ class RlsEstimator:
             ch.p_max = gains.p_max
         self._alpha_bounds = (math.exp(-self.dt / gains.tau_min),
                               math.exp(-self.dt / gains.tau_max))
+        self._hot = _HotSettings(gains, self._alpha_bounds)
 
     @property
     def theta(self):
@@ -466,40 +503,51 @@ class RlsEstimator:
         if not (abs(u0n) < _HUGE and abs(u1n) < _HUGE and abs(xv) < _HUGE and abs(xw) < _HUGE):
             self.interrupt()  # neither this sample nor the next regression over it
             return False
-        self._u_hist.append((u0n, u1n))
+        hist = self._u_hist
+        hist.append((u0n, u1n))
         x_prev, self._x_prev = self._x_prev, (xv, xw)
-        if x_prev is None or len(self._u_hist) < self._u_hist.maxlen:
+        if x_prev is None or len(hist) < hist.maxlen:
             return False
-        u = self._u_hist[0]
+        u0, u1 = hist[0]
         v0, w0 = x_prev
-        g = self.gains
+        hot = self._hot
         used = False
-        dz_v, dz_w = g.error_dead_zone
-        phi_v = (v0, u[0], w0 * w0, 1.0)
-        phi_w = (w0, u[1], -v0 * w0, 1.0)
-        pv, pw = self._v.p, self._w.p
-        if self._v.n == 3:
-            ev = xv - (pv[0] * v0 + pv[1] * u[0] + pv[2] * phi_v[2])
-            ew = xw - (pw[0] * w0 + pw[1] * u[1] + pw[2] * phi_w[2])
+        dz_v, dz_w = hot.dead_zone
+        chv, chw = self._v, self._w
+        pv, pw = chv.p, chw.p
+        if chv.n == 3:
+            q_v, q_w = w0 * w0, -v0 * w0
+            ev = xv - (pv[0] * v0 + pv[1] * u0 + pv[2] * q_v)
+            ew = xw - (pw[0] * w0 + pw[1] * u1 + pw[2] * q_w)
+            phi_v = (v0, u0, q_v)
+            phi_w = (w0, u1, q_w)
         else:
-            ev = xv - self._v.predict(phi_v)
-            ew = xw - self._w.predict(phi_w)
+            phi_v = (v0, u0, w0 * w0, 1.0)
+            phi_w = (w0, u1, -v0 * w0, 1.0)
+            ev = xv - chv.predict(phi_v)
+            ew = xw - chw.predict(phi_w)
         self.prediction_error = (ev, ew)
-        mr2 = g.min_regressor * g.min_regressor
-        if u[0] * u[0] + v0 * v0 > mr2 and (dz_v <= 0.0 or abs(ev) > dz_v):
-            self._v.update(phi_v, xv)
+        mr2 = hot.mr2
+        if u0 * u0 + v0 * v0 > mr2 and (dz_v <= 0.0 or abs(ev) > dz_v):
+            chv.update(phi_v, xv)
             used = True
-        if u[1] * u[1] + w0 * w0 > mr2 and (dz_w <= 0.0 or abs(ew) > dz_w):
-            self._w.update(phi_w, xw)
+        if u1 * u1 + w0 * w0 > mr2 and (dz_w <= 0.0 or abs(ew) > dz_w):
+            chw.update(phi_w, xw)
             used = True
         if used:
             self.n_updates += 1
-            n = self._v.n
-            raw_v, raw_w = self._v.p, self._w.p
-            pv, (t1, t3, t4), dv = _project(raw_v + [0.0], self.dt, g, self._alpha_bounds)
-            pw, (t2, t5, t6), dw = _project(raw_w + [0.0], self.dt, g, self._alpha_bounds)
+            raw_v, raw_w = chv.p, chw.p
+            if chv.n == 3:
+                pv, (t1, t3, t4) = hot.project3(raw_v, self.dt)
+                pw, (t2, t5, t6) = hot.project3(raw_w, self.dt)
+                dv = dw = 0.0
+            else:
+                g = self.gains
+                pv, (t1, t3, t4), dv = _project(raw_v + [0.0], self.dt, g, self._alpha_bounds)
+                pw, (t2, t5, t6), dw = _project(raw_w + [0.0], self.dt, g, self._alpha_bounds)
+                pv, pw = pv[:4], pw[:4]
             self._raw = (raw_v, pv, raw_w, pw)  # for at_bounds, computed when asked
-            self._v.p, self._w.p = pv[:n], pw[:n]
+            chv.p, chw.p = pv, pw
             self._theta_t = (t1, t2, t3, t4, t5, t6)
             self._theta = None
             self._offset = (dv, dw)
@@ -586,20 +634,38 @@ class DelaySearch:
         """
         used = False
         a = self._alpha
+        score = self._score
+        active = self._active
         for d, e in enumerate(self._ests):
-            u = e.update(t, x, u_applied)
-            if u:
+            if e.update(t, x, u_applied):
                 ev, ew = e.prediction_error
                 ew *= 0.115
-                self._score[d] += a * (ev * ev + ew * ew - self._score[d])
-            used = used or (d == self._active and u)
+                score[d] += a * (ev * ev + ew * ew - score[d])
+                if d == active:
+                    used = True
         if used:
             self._n += 1
-            best = min(range(len(self._score)), key=self._score.__getitem__)
-            if self._n > 1.0 / a and \
-                    self._score[best] < (1.0 - self._hyst) * self._score[self._active]:
+            best = min(range(len(score)), key=score.__getitem__)
+            if self._n > 1.0 / a and score[best] < (1.0 - self._hyst) * score[active]:
                 self._active = best
         return used
+
+    # the attributes the control loop reads every period, without __getattr__
+
+    @property
+    def theta_tuple(self):
+        """Return the estimate in use as a plain tuple (see :class:`RlsEstimator`)."""
+        return self._ests[self._active]._theta_t
+
+    @property
+    def prediction_error(self):
+        """Return the prediction errors of the estimator in use."""
+        return self._ests[self._active].prediction_error
+
+    @property
+    def offset(self):
+        """Return the input offsets of the estimator in use."""
+        return self._ests[self._active]._offset
 
     def __getattr__(self, name):
         # everything else (theta, theta_tuple, offset, excitation, prediction_error,

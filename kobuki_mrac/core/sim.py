@@ -318,7 +318,7 @@ def simulate(scenario, config=None, supervisor=None):
                                sc.limits, dt)
     comp.reset((s0[3], s0[4]))
     kin.reset(s0[:3], s0[3:])
-    rows = np.empty((n, len(TRACE_COLUMNS)))
+    rows = []
     for k in range(n):
         t = k * dt
         m = base.measure()
@@ -331,13 +331,13 @@ def simulate(scenario, config=None, supervisor=None):
         if supervisor is not None:
             supervisor.update(t, (ko.v_c, ko.w_c), out, comp)
         base.command(t, out.v_cmd, out.w_cmd)
-        rows[k, :17] = (t, gt[1], gt[2], gt[3], gt[4], gt[5], ref.x, ref.y, ref.yaw, ref.v,
-                        ref.w, ko.v_c, ko.w_c, out.v_m, out.w_m, out.v_cmd, out.w_cmd)
-        rows[k, 17:23] = out.theta_hat
-        rows[k, 23:31] = out.theta_c
-        rows[k, 31:] = (ko.e1, ko.e2, ko.e3, m[1], m[2], m[3], m[4], m[5],
-                        float(out.saturated), float(out.adapting))
+        rows.append((t, gt[1], gt[2], gt[3], gt[4], gt[5], ref.x, ref.y, ref.yaw, ref.v,
+                     ref.w, ko.v_c, ko.w_c, out.v_m, out.w_m, out.v_cmd, out.w_cmd)
+                    + tuple(out.theta_hat) + tuple(out.theta_c)
+                    + (ko.e1, ko.e2, ko.e3, m[1], m[2], m[3], m[4], m[5],
+                       float(out.saturated), float(out.adapting)))
         base.step(dt)
+    rows = np.array(rows, dtype=float).reshape(n, len(TRACE_COLUMNS))
     plant = 'perfect' if cfg.perfect_plant else (cfg.plant or sc.plant)
     meta = {'scenario': sc.name, 'controller': cfg.controller, 'kinematic': cfg.kinematic,
             'seed': cfg.seed, 'dt': dt, 'duration': duration,
