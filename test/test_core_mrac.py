@@ -49,6 +49,9 @@ def test_lyapunov_p(a_m, q):
     np.testing.assert_allclose(p, p.T, atol=1e-15)
     assert np.all(np.linalg.eigvalsh(p) > 0.0)
     np.testing.assert_allclose(p, np.diag(np.asarray(q) / (2.0 * np.asarray(a_m))), rtol=1e-12)
+    # the closed form is what the general solver gives
+    from scipy.linalg import solve_continuous_lyapunov
+    np.testing.assert_array_equal(p, solve_continuous_lyapunov(am.T, -np.diag(q)))
 
 
 def _closed_loop(comp, theta_plant, n, seed=0, x0=(0.0, 0.0)):

@@ -54,7 +54,6 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from scipy.linalg import solve_continuous_lyapunov
 
 from kobuki_mrac.core.model import accel_limit, KobukiLimits, saturate, Theta, zoh_ideal_tuple
 from kobuki_mrac.core.rls import make_estimator, RlsGains
@@ -180,22 +179,23 @@ def lyapunov_p(a_m, q):
     """
     Solve ``A_m^T P + P A_m = -Q`` for ``A_m = -diag(a_m)``, ``Q = diag(q)``.
 
-    scipy's ``solve_continuous_lyapunov(A, Q)`` solves ``A X + X A^H = Q``: called with
-    ``A_m^T`` and ``-Q``.
+    Both matrices are diagonal, so is ``P``: ``P = diag(q / (2 a_m))`` in closed form (bit for
+    bit what scipy's ``solve_continuous_lyapunov(A_m^T, -Q)`` returns; a test checks both, and
+    the nodes need not load scipy.linalg for it).
 
     Parameters
     ----------
     a_m, q : sequence of float
-        Diagonals of ``-A_m`` and ``Q``.
+        Diagonals of ``-A_m`` and ``Q`` (> 0).
 
     Returns
     -------
     numpy.ndarray
-        ``P``, symmetric positive definite (here ``diag(q / (2 a_m))``).
+        ``P``, symmetric positive definite.
 
     """
-    am = -np.diag(np.asarray(a_m, dtype=float))
-    return solve_continuous_lyapunov(am.T, -np.diag(np.asarray(q, dtype=float)))
+    a = np.asarray(a_m, dtype=float)
+    return np.diag(np.asarray(q, dtype=float) / (2.0 * a))
 
 
 class CompensatorOutput(NamedTuple):

@@ -25,8 +25,6 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from scipy.integrate import cumulative_simpson
-from scipy.interpolate import CubicHermiteSpline
 
 __all__ = ['RefSample', 'TrajectoryCheck', 'Circle', 'Lemniscate', 'RoundedSquare', 'Line',
            'make_trajectory', 'TRAJECTORY_TYPES']
@@ -296,6 +294,9 @@ class RoundedSquare(_Trajectory):
         n = 4001
         s = np.linspace(0.0, self._lap, n)
         yaw = self._heading(s)
+        # scipy only here: a node that never builds this trajectory does not load it
+        from scipy.integrate import cumulative_simpson
+        from scipy.interpolate import CubicHermiteSpline
         x = cumulative_simpson(np.cos(yaw), x=s, initial=0.0)
         y = cumulative_simpson(np.sin(yaw), x=s, initial=0.0)
         # start in the middle of the bottom straight, centred on (cx, cy)
