@@ -126,7 +126,8 @@ def _cmd_paper(args):
 
 
 def _cmd_table(args):
-    from kobuki_mrac.bench import run_tracking, tracking_markdown, tracking_scenarios
+    from kobuki_mrac.bench.report import tracking_markdown
+    from kobuki_mrac.bench.tracking import run_tracking, tracking_scenarios
     names = [n for n in tracking_scenarios() if not n.startswith('fault-')] + \
         ['paper-disturbance']
     rows = run_tracking(names, seed=args.seed)
@@ -189,7 +190,7 @@ _DELEGATED = {
     'tune': ('kobuki_mrac.bag.tune', 'main', 'identify theta from a bag'),
     'replay': ('kobuki_mrac.bag.replay', 'main', 'replay a bag through the controllers'),
     'tune-gains': ('kobuki_mrac.tools.tune_gains', 'main', 'tune gains on an identified twin'),
-    'bench': ('kobuki_mrac.bench', 'main', 'run the benchmarks'),
+    'bench': ('kobuki_mrac.bench.cli', 'main', 'run the benchmarks'),
     'calibrate': ('kobuki_mrac.calibrate', 'main', 'identify the robot on the robot'),
 }
 

@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-Tests of ``kobuki_mrac bench`` (kobuki_mrac.bench): the parts that need no ROS.
+Tests of ``kobuki_mrac bench`` (the package kobuki_mrac.bench): the parts that need no ROS.
 
 A small run (tracking on one scenario, a 3-run Monte-Carlo, 200 timed steps) through the CLI;
 the JSON structure, finite numbers and the files written. No timing assertions: the timings
@@ -23,11 +23,17 @@ are only checked to be finite and positive.
 import json
 import math
 import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 
-from kobuki_mrac import bench, cli
+from kobuki_mrac import cli
+from kobuki_mrac.bench.montecarlo import (draw_montecarlo, draw_montecarlo_physical,
+                                          MC_CONTROLLERS)
+from kobuki_mrac.bench.simulation import CONTROLLERS
+from kobuki_mrac.bench.targets import evaluate_targets
 
 
 def _finite(x):
@@ -85,7 +91,7 @@ def test_tracking_structure(small_run):
     assert set(rows) == {'wheels', 'theta'}
     for row in rows.values():
         assert row['scenario'] == 'kobuki-eight'
-        assert set(row['controllers']) == set(bench.CONTROLLERS)
+        assert set(row['controllers']) == set(CONTROLLERS)
         for m in row['controllers'].values():
             for key in ('rms', 'max', 'rms_true', 'max_true', 'rms_drift', 'iae', 'tv_v',
                         'tv_w'):
@@ -105,7 +111,7 @@ def test_montecarlo_structure(small_run):
     for key, kind in (('montecarlo_wheels', 'wheels'), ('montecarlo', 'theta')):
         mc = res[key]
         assert mc['kind'] == kind and mc['runs'] == 3 and len(mc['draws']) == 3
-        assert set(mc['controllers']) == set(bench.MC_CONTROLLERS)
+        assert set(mc['controllers']) == set(MC_CONTROLLERS)
         for s in mc['controllers'].values():
             assert len(s['rms']) == 3
             assert 0 <= s['failures'] <= 3
@@ -158,9 +164,9 @@ def test_targets_listed(small_run):
 
 def test_draws_are_seeded_and_in_range():
     """The theta draws are seeded and inside their stated ranges."""
-    a = bench.draw_montecarlo(50, seed=7)
-    assert a == bench.draw_montecarlo(50, seed=7)
-    assert a != bench.draw_montecarlo(50, seed=8)
+    a = draw_montecarlo(50, seed=7)
+    assert a == draw_montecarlo(50, seed=7)
+    assert a != draw_montecarlo(50, seed=8)
     nom = np.array([0.25, 0.25, 0.0, 1.0, 0.0, 1.0])
     for true, est in a:
         true, est = np.array(true), np.array(est)
@@ -173,9 +179,9 @@ def test_draws_are_seeded_and_in_range():
 
 def test_physical_draws_are_seeded_and_in_range():
     """The physical draws are seeded and inside the ranges the issue names."""
-    a = bench.draw_montecarlo_physical(40, seed=3)
-    assert a == bench.draw_montecarlo_physical(40, seed=3)
-    assert a != bench.draw_montecarlo_physical(40, seed=4)
+    a = draw_montecarlo_physical(40, seed=3)
+    assert a == draw_montecarlo_physical(40, seed=3)
+    assert a != draw_montecarlo_physical(40, seed=4)
     for d in a:
         assert 2.5 <= d['total_mass'] <= 10.0
         assert abs(d['top_mass'] + d['payload'] + 2.35 - d['total_mass']) < 1e-9 or \
@@ -213,7 +219,7 @@ def test_evaluate_targets_pass_and_miss():
            'speed': {'lockstep': {'available': False, 'reason': 'not available (test)'},
                      'offline': {'wheels': {'real_time_factor': 150.0},
                                  'theta': {'real_time_factor': 600.0}}}}
-    t = {x['target']: x for x in bench.evaluate_targets(res)}
+    t = {x['target']: x for x in evaluate_targets(res)}
     beat = t['MRAC odometry RMS [mm] <= every baseline on kobuki-payload (wheels plant)']
     assert beat['status'] == 'MISS' and 'martins' in beat['note']  # mrac_dfl is no baseline
     tv = t['MRAC command variation / kinematic-only on kobuki-payload (wheels plant)']
@@ -233,6 +239,21 @@ def test_evaluate_targets_pass_and_miss():
     assert t['offline simulator real-time factor (theta plant)']['status'] == 'PASS'
     assert t['lockstep chain real-time factor']['status'] == 'n/a'
     row['controllers']['martins'] = _ctl(1.2e-3)  # a tie within rounding is no miss
-    t = {x['target']: x for x in bench.evaluate_targets(res)}
+    t = {x['target']: x for x in evaluate_targets(res)}
     assert t['MRAC odometry RMS [mm] <= every baseline on kobuki-payload (wheels plant)'][
         'status'] == 'PASS'
+
+
+def _module_main(*args):
+    return subprocess.run([sys.executable, '-m', 'kobuki_mrac.bench', *args],
+                          capture_output=True, text=True, timeout=120)
+
+
+def test_module_entry_points():
+    """``python -m kobuki_mrac.bench``: the bench's options, and the relay entry's usage."""
+    r = _module_main('--help')
+    assert r.returncode == 0 and 'usage: kobuki_mrac bench' in r.stdout
+    assert '--sections' in r.stdout
+    r = _module_main('--relay', 'nonsense')
+    assert r.returncode == 2
+    assert 'usage: python -m kobuki_mrac.bench --relay odom|command' in r.stderr

@@ -25,7 +25,7 @@ import math
 import numpy as np
 import pytest
 
-from kobuki_mrac.bench import simulate_controller
+from kobuki_mrac.bench.simulation import simulate_controller
 from kobuki_mrac.core.base import BaseEffects
 from kobuki_mrac.core.martins import MartinsCompensator, MartinsGains
 from kobuki_mrac.core.metrics import tracking_metrics

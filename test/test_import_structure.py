@@ -28,6 +28,10 @@ CLI = 'kobuki_mrac.cli'
 
 #: modules allowed to import the CLI: none (the console entry point is the only importer)
 CLI_ALLOWLIST = set()
+BENCH = 'kobuki_mrac.bench'
+#: what the bench (a tool) may import: the layers below it, and itself
+BENCH_MAY_IMPORT = ('kobuki_mrac.core', 'kobuki_mrac.app', 'kobuki_mrac.nodes', 'kobuki_mrac.bag',
+                    'kobuki_mrac.tools', BENCH)
 
 
 def _modules():
@@ -76,6 +80,10 @@ def import_graph():
     return graph
 
 
+def _within(name, package):
+    return name == package or name.startswith(package + '.')
+
+
 def _cycles(graph):
     """Return the circles found by a depth-first search, as lists of module names."""
     found, state, stack = [], {}, []
@@ -116,3 +124,29 @@ def test_the_checks_see_a_circle_and_a_cli_import():
     assert 'kobuki_mrac.bag.tune' in graph[CLI]  # a string in the table of subcommands
     assert 'kobuki_mrac.tools.results' in graph['kobuki_mrac.bringup']  # inside a function
     assert _cycles({'a': {'b'}, 'b': {'c'}, 'c': {'a'}}) == [['a', 'b', 'c', 'a']]
+
+
+def test_only_the_cli_imports_the_bench():
+    graph = import_graph()
+    importers = sorted(n for n, edges in graph.items() if not _within(n, BENCH)
+                       and any(_within(m, BENCH) for m in edges))
+    assert importers == [CLI]
+
+
+def test_the_bench_imports_only_the_layers_below():
+    graph = import_graph()
+    wrong = {n: sorted(m for m in edges if not any(_within(m, p) for p in BENCH_MAY_IMPORT))
+             for n, edges in graph.items() if _within(n, BENCH)}
+    assert {n: m for n, m in wrong.items() if m} == {}
+
+
+def test_the_checks_see_the_bench_package():
+    """The bench is a package; its edges (a string of the CLI, ``python -m``, lazy ones) count."""
+    graph = import_graph()
+    modules = {n for n in graph if _within(n, BENCH)}
+    assert {BENCH, f'{BENCH}.__main__', f'{BENCH}.cli', f'{BENCH}.latency',
+            f'{BENCH}.targets', f'{BENCH}.report'} <= modules
+    assert f'{BENCH}.cli' in graph[CLI]  # the table of subcommands names it by string
+    assert BENCH in graph[f'{BENCH}.latency']  # its processes: python -m kobuki_mrac.bench
+    assert 'kobuki_mrac.nodes.chain' in graph[f'{BENCH}.speed']  # inside a function
+    assert graph[BENCH] == set()  # the package imports none of its modules: no circle

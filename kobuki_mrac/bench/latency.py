@@ -1,0 +1,358 @@
+# Copyright 2026 The kobuki_mrac authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Section ``latency``: odometry -> ``cmd_vel`` through the node executables and two bare relays.
+
+``kinematic_controller`` and ``mrac_compensator`` (separate processes) against two relay
+processes (Odometry -> TwistStamped -> Twist, same QoS), measured interleaved in the same run;
+and, for a missed target, the nodes' callbacks timed in one process
+(:func:`latency_breakdown`).
+"""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+from kobuki_mrac.bench.profiling import process_profile, profile_top
+from kobuki_mrac.bench.ros import default_domain_id, relay_node_class
+from kobuki_mrac.bench.text import fmt
+from kobuki_mrac.core.scenarios import get_scenario
+from kobuki_mrac.core.sim import make_base
+
+__all__ = ['run_latency', 'latency_breakdown']
+
+
+def _start(cmd, env):
+    return subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            start_new_session=True)
+
+
+def _stop(procs, timeout=5.0):
+    """Stop processes started here: SIGINT (clean shutdown), then SIGKILL."""
+    for p in procs:
+        if p.poll() is None:
+            try:
+                p.send_signal(signal.SIGINT)
+            except OSError:
+                pass
+    deadline = time.monotonic() + timeout
+    for p in procs:
+        try:
+            p.wait(timeout=max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+
+
+def _percentiles_ms(ns):
+    if len(ns) == 0:
+        return {'n': 0, 'median_ms': None, 'p90_ms': None, 'mean_ms': None, 'max_ms': None}
+    ms = np.asarray(ns, dtype=float) / 1e6
+    return {'n': int(ms.size), 'median_ms': float(np.median(ms)),
+            'p90_ms': float(np.percentile(ms, 90)), 'mean_ms': float(np.mean(ms)),
+            'max_ms': float(np.max(ms))}
+
+
+def run_latency(seconds=30.0, domain_id=None, rate=50.0, warmup=1.0, timeout=0.5,
+                connect_timeout=60.0, profile_dir=None, log=None):
+    """
+    Measure odometry -> ``cmd_vel`` through the node executables and through bare relays.
+
+    Four processes on their own ROS_DOMAIN_ID: ``kinematic_controller`` and
+    ``mrac_compensator`` in namespace ``/bench_chain``, the two relays in ``/bench_relay``.
+    This process drives both at ``rate``: each period it publishes one ``odom`` to one
+    namespace, waits for the one ``cmd_vel`` that answers it, then does the same for the
+    other (the order alternates). The chain is closed over a ``KobukiBase`` on ``kobuki-eight``
+    (the reference samples are published ``0.2 s`` ahead on ``trajectory/reference``), so the
+    controllers see a realistic run. The latency is from just before ``publish`` to the
+    ``cmd_vel`` callback (``time.perf_counter_ns``).
+
+    Parameters
+    ----------
+    seconds : float
+        Measured time (after ``warmup``).
+    domain_id : int, optional
+        ROS_DOMAIN_ID (default derived from the pid, or ``KOBUKI_MRAC_BENCH_DOMAIN_ID``).
+    rate : float
+        Odometry rate [Hz].
+    warmup : float
+        Seconds not counted at the start.
+    timeout : float
+        An answer later than this [s] counts as lost.
+    connect_timeout : float
+        Wall-clock limit for discovery [s].
+    profile_dir : str, optional
+        Run every process under cProfile (:func:`profiled_node_main`) and summarize the
+        profiles (``processes``); the latencies of such a run are inflated by the profiler.
+    log : callable, optional
+        Progress messages.
+
+    Returns
+    -------
+    dict
+        ``chain`` and ``relay``: ``n``, ``median_ms``, ``p90_ms``, ``mean_ms``, ``max_ms``,
+        ``lost``; ``ratio`` (median chain / median relay), ``samples_ms`` of both.
+
+    """
+    import rclpy
+    from geometry_msgs.msg import Twist
+    from nav_msgs.msg import Odometry
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
+    from kobuki_mrac.nodes import qos
+    from kobuki_mrac.nodes.convert import odometry_message, reference_message
+
+    domain = default_domain_id() if domain_id is None else int(domain_id)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               PYTHONUNBUFFERED='1')
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    py = sys.executable
+    chain_ns, relay_ns = '/bench_chain', '/bench_relay'
+    targets = (('kinematic_controller', 'kobuki_mrac.nodes.kinematic_controller', chain_ns,
+                ['-p', 'scenario:=kobuki-eight']),
+               ('mrac_compensator', 'kobuki_mrac.nodes.mrac_compensator', chain_ns,
+                ['-p', 'scenario:=kobuki-eight']),
+               ('relay_odom', 'relay:odom', relay_ns, []),
+               ('relay_command', 'relay:command', relay_ns, []))
+    cmds, prof_files = [], {}
+    for name, target, ns, extra in targets:
+        ros = ['--ros-args', '-r', f'__ns:={ns}'] + extra
+        if profile_dir is not None:
+            prof_files[name] = os.path.join(profile_dir, f'{name}.prof')
+            cmds.append([py, '-m', 'kobuki_mrac.bench', '--profile-node', target,
+                         prof_files[name]] + ros)
+        elif target.startswith('relay:'):
+            cmds.append([py, '-m', 'kobuki_mrac.bench', '--relay', target[6:]] + ros)
+        else:
+            cmds.append([py, '-m', target] + ros)
+    procs = []
+    ctx = Context()
+    node = executor = None
+    try:
+        for c in cmds:
+            procs.append(_start(c, env))
+        rclpy.init(context=ctx, domain_id=domain)
+        node = rclpy.create_node('bench_latency_driver', context=ctx)
+        executor = SingleThreadedExecutor(context=ctx)
+        executor.add_node(node)
+        rx = {'chain': [], 'relay': []}
+
+        def on_cmd(key):
+            def cb(msg):
+                rx[key].append((time.perf_counter_ns(), msg.linear.x, msg.angular.z))
+            return cb
+        pubs = {
+            'chain': node.create_publisher(Odometry, f'{chain_ns}/odom',
+                                           qos.qos_for(qos.ODOMETRY)),
+            'relay': node.create_publisher(Odometry, f'{relay_ns}/odom',
+                                           qos.qos_for(qos.ODOMETRY)),
+        }
+        ref_pub = node.create_publisher(Odometry, f'{chain_ns}/trajectory/reference',
+                                        qos.qos_for(qos.REFERENCE))
+        subs = {key: node.create_subscription(Twist, f'{ns}/cmd_vel', on_cmd(key),
+                                              qos.qos_for(qos.COMMAND))
+                for key, ns in (('chain', chain_ns), ('relay', relay_ns))}
+        # discovery: every publisher sees its subscribers, every cmd_vel has its publisher
+        deadline = time.monotonic() + connect_timeout
+        while not (pubs['chain'].get_subscription_count() >= 2
+                   and pubs['relay'].get_subscription_count() >= 1
+                   and ref_pub.get_subscription_count() >= 1
+                   and subs['chain'].get_publisher_count() >= 1
+                   and subs['relay'].get_publisher_count() >= 1):
+            dead = [p for p in procs if p.poll() is not None]
+            if dead:
+                err = dead[0].stderr.read().decode(errors='replace').strip().splitlines()
+                raise RuntimeError(f'{" ".join(dead[0].args[:3])} exited with '
+                                   f'{dead[0].returncode}: {err[-1] if err else "no output"}')
+            if time.monotonic() > deadline:
+                raise RuntimeError(f'latency nodes not connected within {connect_timeout} s')
+            executor.spin_once(timeout_sec=0.05)
+        time.sleep(0.5)  # let the remaining endpoint matches settle
+        executor.spin_once(timeout_sec=0.0)
+
+        sc = get_scenario('kobuki-eight')
+        dt = 1.0 / rate
+        traj = sc.trajectory()
+        s0 = sc.start_state()
+        base = make_base(sc)
+        base.reset(s0)
+        preview = max(1, int(round(0.2 / dt)))
+        t0_ns = node.get_clock().now().nanoseconds
+        period_ns = int(round(dt * 1e9))
+        next_ref = 0
+        lat = {'chain': [], 'relay': []}
+        lost = {'chain': 0, 'relay': 0}
+        n_warm = int(round(warmup * rate))
+        n_total = n_warm + int(round(seconds * rate))
+        wall0 = time.perf_counter()
+
+        def measure(key, msg):
+            before = len(rx[key])
+            t_pub = time.perf_counter_ns()
+            pubs[key].publish(msg)
+            limit = t_pub + int(timeout * 1e9)
+            while len(rx[key]) == before:
+                left = (limit - time.perf_counter_ns()) / 1e9
+                if left <= 0.0:
+                    return None
+                executor.spin_once(timeout_sec=left)
+            t_rx, v, w = rx[key][before]
+            return t_rx - t_pub, v, w
+
+        for k in range(n_total):
+            stamp = t0_ns + k * period_ns
+            while next_ref <= k + preview:
+                r = traj.sample(next_ref * dt)
+                ref_pub.publish(reference_message(t0_ns + next_ref * period_ns, 'odom', r))
+                next_ref += 1
+            m = base.measure()
+            odom = odometry_message(stamp, 'odom', 'base_footprint', m.x, m.y, m.yaw, m.v, m.w)
+            for key in (('chain', 'relay') if k % 2 == 0 else ('relay', 'chain')):
+                got = measure(key, odom)
+                if got is None:
+                    lost[key] += int(k >= n_warm)
+                    # a late answer must not be taken for the next one: drain, then go on
+                    drain = time.monotonic() + timeout
+                    while time.monotonic() < drain:
+                        executor.spin_once(timeout_sec=0.01)
+                    continue
+                if k >= n_warm:
+                    lat[key].append(got[0])
+                if key == 'chain':
+                    base.command(k * dt, got[1], got[2])
+            base.step(dt)
+            wait = wall0 + (k + 1) * dt - time.perf_counter()  # pace at `rate`
+            if wait > 0.0:
+                time.sleep(wait)
+        for key in rx:
+            del rx[key][:]
+    finally:
+        if executor is not None:
+            executor.shutdown()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+        _stop(procs)
+    out = {'domain_id': domain, 'rate_hz': rate, 'seconds': seconds, 'warmup': warmup,
+           'timeout': timeout}
+    if profile_dir is not None:
+        out['processes'] = {}
+        for name, path in prof_files.items():
+            try:
+                out['processes'][name] = process_profile(path, n_total)
+            except (OSError, TypeError, EOFError) as exc:
+                out['processes'][name] = {'error': f'no profile ({exc})'}
+    for key in ('chain', 'relay'):
+        out[key] = dict(_percentiles_ms(lat[key]), lost=lost[key])
+        out[key + '_samples_ms'] = [x / 1e6 for x in lat[key]]
+    c, r = out['chain']['median_ms'], out['relay']['median_ms']
+    out['ratio'] = c / r if c is not None and r else None
+    c90, r90 = out['chain']['p90_ms'], out['relay']['p90_ms']
+    out['ratio_p90'] = c90 / r90 if c90 is not None and r90 else None
+    if log:
+        log(f'latency: chain median {fmt(c, 3)} ms, relay median {fmt(r, 3)} ms, ratio '
+            f'{fmt(out["ratio"], 2)}')
+    return out
+
+
+def latency_breakdown(domain, n=500):
+    """
+    Time the callbacks of the two nodes and of the relays in this process (no middleware hop).
+
+    The node callbacks are called directly with the messages the latency run sends: the
+    kinematic controller's odometry callback (core law and two publishes), the compensator's
+    odometry and ``u_c`` callbacks (core MRAC step and five publishes), the relays' callbacks.
+
+    Returns
+    -------
+    dict
+        ``callbacks_us`` (median per callback), ``chain_us`` and ``relay_us`` (sums on the path
+        odom -> cmd_vel), ``profile`` (:func:`profile_top` of the node callbacks).
+
+    """
+    import rclpy
+    from rclpy.context import Context
+
+    from kobuki_mrac.nodes.convert import (odometry_message, reference_message,
+                                           twist_stamped_message)
+    from kobuki_mrac.nodes.kinematic_controller import KinematicControllerNode
+    from kobuki_mrac.nodes.mrac_compensator import MracCompensatorNode
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    nodes = []
+    try:
+        kw = {'context': ctx, 'namespace': '/bench_breakdown'}
+        kin = KinematicControllerNode(**kw)
+        nodes.append(kin)
+        comp = MracCompensatorNode(**kw)
+        nodes.append(comp)
+        r_odom = relay_node_class('odom')(**kw)
+        nodes.append(r_odom)
+        r_cmd = relay_node_class('command')(**kw)
+        nodes.append(r_cmd)
+        traj = get_scenario('kobuki-eight').trajectory()
+        period = 20_000_000
+        t0 = 1_000_000_000_000
+        for j in range(12):  # the preview before the first odometry
+            kin._on_reference(reference_message(t0 + j * period, 'odom', traj.sample(j * 0.02)))
+        clock = time.perf_counter_ns
+        names = ('kinematic_controller odom', 'mrac_compensator odom',
+                 'mrac_compensator u_c', 'relay odom -> TwistStamped',
+                 'relay TwistStamped -> Twist', 'kinematic_controller reference (off the path)')
+        ns = {k: [] for k in names}
+        msgs = []  # built beforehand: the sender's work is not the nodes'
+        for k in range(2 * n):
+            stamp = t0 + k * period
+            r = traj.sample(k * 0.02)
+            msgs.append((stamp, reference_message(stamp + 12 * period, 'odom',
+                                                  traj.sample((k + 12) * 0.02)),
+                         odometry_message(stamp, 'odom', 'base_footprint', r.x, r.y, r.yaw,
+                                          r.v, r.w)))
+
+        def loop(first, count, record):
+            for stamp, ref, odom in msgs[first:first + count]:  # stamps only move forward
+                z = clock()
+                kin._on_reference(ref)
+                a = clock()
+                kin._on_odom(odom)
+                b = clock()
+                comp._on_odom(odom)
+                c = clock()
+                out = kin.last_output
+                uc = twist_stamped_message(stamp, 'base_footprint', out.v_c, out.w_c)
+                d = clock()
+                comp._on_command(uc)
+                e = clock()
+                r_odom._cb(odom)
+                f = clock()
+                r_cmd._cb(uc)
+                g = clock()
+                if record:
+                    for key, dt_ns in zip(names, (b - a, c - b, e - d, f - e, g - f, a - z)):
+                        ns[key].append(dt_ns)
+        loop(0, n, True)
+        med = {k: float(np.median(v)) / 1e3 for k, v in ns.items()}
+        prof = profile_top(lambda: loop(n, n, False))
+    finally:
+        for nd in nodes:
+            nd.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    return {'n': n, 'callbacks_us': med, 'chain_us': sum(med[k] for k in names[:3]),
+            'relay_us': sum(med[k] for k in names[3:5]), 'profile': prof}

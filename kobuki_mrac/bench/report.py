@@ -1,0 +1,272 @@
+# Copyright 2026 The kobuki_mrac authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The bench's report: the Markdown of ``bench.md`` (also printed) and the files of ``--out``."""
+
+import os
+
+from kobuki_mrac.bench.figures import write_figures
+from kobuki_mrac.bench.simulation import CONTROLLERS
+from kobuki_mrac.bench.targets import TV_RATIO_MAX
+from kobuki_mrac.bench.text import fmt, fmt_value, md_table, mm
+from kobuki_mrac.bench.tracking import RECOVERY_ERROR
+from kobuki_mrac.tools.common import write_json
+
+__all__ = ['tracking_markdown', 'markdown_report', 'write_report']
+
+
+def tracking_markdown(rows):
+    """
+    Format the tracking rows as Markdown (``bench.md`` and the README's results table).
+
+    Parameters
+    ----------
+    rows : list of dict
+        From :func:`run_tracking`.
+
+    Returns
+    -------
+    str
+        An explanatory paragraph and the table.
+
+    """
+    parts = []
+    parts.append("Over each scenario's window, every Kobuki sensing effect on. **odom**: the "
+                 'position error the controller can act on (odometry pose against the '
+                 'reference); **true**: true pose against the reference; **drift**: '
+                 'odometry pose against the true pose (encoder and gyro drift: no '
+                 'controller can act on it); TV: total variation per second of the '
+                 'commands (v [m/s^2], w [rad/s^2]); recovery: time after a fault until the '
+                 f'odometry error stays below {RECOVERY_ERROR * 100:g} cm. The MRAC runs '
+                 'with the adaptation supervisor (fallbacks counted).\n')
+    body = []
+    for r in rows:
+        win = f'{r["window"][0]:g}-{r["window"][1]:g}'
+        first = True
+        for k, m in r['controllers'].items():
+            rms = mm(m['rms'], 2)
+            if k == 'mrac':
+                rms = f'**{rms}**'
+            rec = m.get('recovery')
+            body.append((f'`{r["scenario"]}`' if first else '',
+                         r['plant'] if first else '', win if first else '',
+                         CONTROLLERS.get(k, k), rms, mm(m['max'], 1),
+                         mm(m['rms_true'], 2), mm(m['rms_drift'], 2),
+                         fmt(m['tv_v'], 2), fmt(m['tv_w'], 2),
+                         '' if rec is None else fmt(rec, 2),
+                         '' if m.get('fallbacks') is None else m['fallbacks']))
+            first = False
+    parts.append(md_table(['scenario', 'plant', 'window [s]', 'controller',
+                           'odom RMS [mm]', 'odom max [mm]', 'true RMS [mm]',
+                           'drift RMS [mm]', 'TV v', 'TV w', 'recovery [s]',
+                           'fallbacks'], body))
+    return '\n'.join(parts)
+
+
+def markdown_report(results):
+    """
+    Format the results as Markdown (the tables of ``bench.md``, also printed).
+
+    Parameters
+    ----------
+    results : dict
+        What :func:`write_report` writes to ``bench.json``.
+
+    Returns
+    -------
+    str
+        The report.
+
+    """
+    mi = results['machine']
+    parts = ['# kobuki_mrac bench\n',
+             f'Machine: {mi["platform"]}; CPU {mi["cpu"]} x {mi["cpu_count"]}; load average '
+             f'{mi["load_average"]}; Python {mi["python"]}, numpy {mi["numpy"]}, scipy '
+             f'{mi["scipy"]}; {mi["date"]}' + (' (quick run)' if results['quick'] else '')
+             + '\n']
+    tg = results.get('targets') or []
+    if tg:
+        parts.append('## Targets\n')
+        parts.append(md_table(['target', 'measured', 'goal', 'status', 'note'], [
+            (t['target'], fmt_value(t['value']), t['goal'], f'**{t["status"]}**', t['note'])
+            for t in tg]))
+    rows = results.get('tracking')
+    if rows:
+        parts.append('## Tracking\n')
+        parts.append(tracking_markdown(rows))
+    rob = results.get('robustness')
+    if rob:
+        parts.append('## Robustness family (wheel plant, kobuki-eight)\n')
+        parts.append('One property at a time around the default TurtleBot2, and the corner with '
+                     'all of them at once; the controller is the same default everywhere. A '
+                     f'member passes when the MRAC is not worse than kinematic only and its '
+                     f'command variation is <= {TV_RATIO_MAX:g} x the kinematic-only '
+                     "command's.\n")
+        parts.append(md_table(['member', 'kinematic [mm]', 'MRAC [mm]', 'MRAC / kinematic',
+                               'TV ratio v', 'TV ratio w', 'fallbacks', 'status'], [
+            (r['member'], mm(r['kinematic']['rms'], 2), mm(r['mrac']['rms'], 2),
+             fmt(r['mrac']['rms'] / r['kinematic']['rms'], 3), fmt(r['tv_ratio'][0], 2),
+             fmt(r['tv_ratio'][1], 2), r['mrac']['fallbacks'],
+             'PASS' if r['ok'] else 'MISS') for r in rob]))
+    for mc in (results.get('montecarlo_wheels'), results.get('montecarlo')):
+        if not mc:
+            continue
+        parts.append(f'## Monte-Carlo ({mc["kind"]} plant)\n')
+        if mc['kind'] == 'wheels':
+            what = ('random physical wheel plants: total mass 2.5-10 kg, payload position '
+                    'within 8 cm, hard floor or carpet, friction x0.5-x2, battery 13-16.8 V, '
+                    'factory or integral-dominant PID with gains x0.5-x1.5, speed filter 0-30 '
+                    'ms, encoder speed noise 0-5 mm/s, gyro noise 0-0.005 rad/s and bias '
+                    '+-0.003 rad/s')
+        else:
+            what = ('random theta plants: theta1, theta2, theta4, theta6 x U(0.5, 1.5), theta3, '
+                    'theta5 in U(-0.02, 0.02); initial estimate: each positive parameter of the '
+                    'plant x U(0.5, 1.5)')
+        parts.append(f'`{mc["scenario"]}`, {mc["runs"]} runs per controller (seed '
+                     f'{mc["seed"]}), {what}. Failure: non-finite, out of the limits, an error, '
+                     f'or odometry RMS > {mc["fail_rms"] * 100:g} cm. {mc["workers"]} '
+                     f'worker(s), {mc["wall_time"]:.1f} s.\n')
+        parts.append(md_table(['controller', 'failures', 'median RMS [mm]', 'p90 [mm]',
+                               'max [mm]'], [
+            (CONTROLLERS.get(c, c), f'{st["failures"]} / {mc["runs"]}', mm(st['median']),
+             mm(st['p90']), mm(st['max'])) for c, st in mc['controllers'].items()]))
+    ident = results.get('identification')
+    if ident:
+        parts.append('## Identification of the wheel plant\n')
+        parts.append('An open-loop excitation recorded as a rosbag2 bag, identified with the '
+                     "bag tools (`kobuki_mrac tune`'s identification, delay searched), then the "
+                     'identified theta run free on a second, independent run: its free-run R^2 '
+                     'there.\n')
+        parts.append(md_table(['plant', 'theta1', 'theta2', 'theta3', 'theta4', 'theta5',
+                               'theta6', 'delay', 'free-run R^2 v (same bag)',
+                               'held-out R^2 v', 'held-out R^2 w'], [
+            (r['config'],) + tuple(f'{x:.4g}' for x in r['theta'])
+            + (r['delay_steps'], fmt(r['fit']['v']['free_run']['r2']),
+               fmt(r['held_out_r2'][0]), fmt(r['held_out_r2'][1])) for r in ident]))
+    steps = results.get('step_responses')
+    if steps:
+        parts.append('Step responses of the wheel plant (0.3 m/s, 1.5 rad/s, true velocities):'
+                     '\n')
+        parts.append(md_table(['plant', 'channel', 't63 [s]', 'overshoot'], [
+            (r['config'], r['channel'], fmt(r['t63'], 2), f'{r["overshoot"] * 100:.1f} %')
+            for r in steps]))
+    vel = results.get('velocity')
+    if vel:
+        parts.append('## Velocity tracking behind a velocity source (drop-in mode)\n')
+        parts.append('RMS of the measured minus the requested velocity (requested shifted by '
+                     'the one-packet delay), MRAC over pass-through, on the wheel-level base '
+                     'with every Kobuki effect on (the robot gains of config/nav2.yaml; the '
+                     "compensator's law, without the supervisor's warm-up).\n")
+        parts.append(vel['markdown'] + '\n')
+    comp = results.get('compute')
+    if comp:
+        parts.append('## Compute\n')
+        parts.append(f'One control step in the closed loop of `kobuki-eight`, {comp["steps"]} '
+                     f'steps, time.perf_counter_ns; the control period is 20 ms.\n')
+        parts.append(md_table(['step', 'median [us]', 'p99 [us]', 'mean [us]', 'max [us]',
+                               'median / period'], [
+            (label, fmt(s['median_us'], 1), fmt(s['p99_us'], 1), fmt(s['mean_us'], 1),
+             fmt(s['max_us'], 1), f'{s["median_us"] / comp["period_us"] * 100:.2f} %')
+            for label, s in (('kinematic + MRAC + RLS', comp['mrac']),
+                             ('kinematic + Martins', comp['martins']))]))
+    lat = results.get('latency')
+    if lat:
+        parts.append('## Latency\n')
+        if 'error' in lat:
+            parts.append(f'Not measured: {lat["error"]}\n')
+        else:
+            parts.append(f'odom -> cmd_vel, {lat["rate_hz"]:g} Hz, {lat["seconds"]:g} s, '
+                         f'interleaved; ROS_DOMAIN_ID {lat["domain_id"]}. Ratio of the medians '
+                         f'{fmt(lat["ratio"], 2)} (p90: {fmt(lat["ratio_p90"], 2)}).\n')
+            parts.append(md_table(['path', 'n', 'lost', 'median [ms]', 'p90 [ms]',
+                                   'mean [ms]', 'max [ms]'], [
+                (label, s['n'], s['lost'], fmt(s['median_ms']), fmt(s['p90_ms']),
+                 fmt(s['mean_ms']), fmt(s['max_ms']))
+                for label, s in (('kinematic_controller + mrac_compensator', lat['chain']),
+                                 ('two bare relays', lat['relay']))]))
+    speed = results.get('speed')
+    if speed:
+        parts.append('## Speed\n')
+        ls = speed['lockstep']
+        body = [(f'offline simulator (kobuki-eight, mrac, {plant} plant)', f'{o["duration"]:g}',
+                 fmt(o['wall_time']), fmt(o['real_time_factor'], 0))
+                for plant, o in speed['offline'].items()]
+        if ls.get('available'):
+            body.append(('lockstep node chain (kobuki-eight, mrac)', f'{ls["duration"]:g}',
+                         fmt(ls['wall_time']), fmt(ls['real_time_factor'], 1)))
+        else:
+            body.append(('lockstep node chain', '', '', ls.get('reason', 'not available')))
+        parts.append(md_table(['run', 'simulated [s]', 'wall [s]', 'real-time factor'], body))
+    wt = results.get('where_the_time_goes')
+    if wt:
+        parts.append('## Where the time goes (missed speed targets)\n')
+        for key, prof in wt.items():
+            if 'error' in prof:
+                parts.append(f'`{key}`: not profiled ({prof["error"]})\n')
+                continue
+            if 'processes' in prof:
+                parts.append(f'`{key}`: each process of a latency run under cProfile, busy time '
+                             f'(everything but waiting for messages) per odometry message; '
+                             f'{prof["note"]}:\n')
+                parts.append(md_table(['process', 'busy per message [us]', 'areas'], [
+                    (name, fmt(pp.get('busy_us_per_message'), 0),
+                     pp['error'] if 'error' in pp else ', '.join(
+                         f'{a["area"]} {a["share"] * 100:.0f} %' for a in pp['by_area'][:5]))
+                    for name, pp in prof['processes'].items()]))
+                continue
+            if 'callbacks_us' in prof:
+                parts.append(f'`{key}`: the callbacks on the path odom -> cmd_vel, called '
+                             f'directly in one process ({prof["n"]} messages, median):\n')
+                parts.append(md_table(['callback', 'median [us]'], [
+                    (k, f'{v:.1f}') for k, v in prof['callbacks_us'].items()]
+                    + [('**chain total**', f'{prof["chain_us"]:.1f}'),
+                       ('**relay total**', f'{prof["relay_us"]:.1f}')]))
+                prof = prof['profile']
+            parts.append(f'`{key}` (cProfile, own time by area; total {prof["total_s"]:.3f} s):'
+                         '\n')
+            parts.append(md_table(['area', 'own time [s]', 'share'], [
+                (a['area'], f'{a["tottime_s"]:.3f}', f'{a["share"] * 100:.1f} %')
+                for a in prof['by_area']]))
+            parts.append(md_table(['function', 'calls', 'own time [s]', 'share'], [
+                (f'`{t["function"]}`', t['calls'], f'{t["tottime_s"]:.3f}',
+                 f'{t["share"] * 100:.1f} %') for t in prof['top']]))
+    return '\n'.join(parts)
+
+
+def write_report(folder, results, plots=True):
+    """
+    Write ``bench.json``, ``bench.md`` and (with ``plots``) the figures into ``folder``.
+
+    Parameters
+    ----------
+    folder : str
+        An existing folder (the temporary one of :func:`kobuki_mrac.tools.common.output_dir`).
+    results : dict
+        What :func:`kobuki_mrac.bench.cli.run_bench` returns.
+    plots : bool
+        Write the PNG figures (:func:`kobuki_mrac.bench.figures.write_figures`).
+
+    Returns
+    -------
+    str
+        The Markdown report (:func:`markdown_report`).
+
+    """
+    md = markdown_report(results)
+    write_json(os.path.join(folder, 'bench.json'), results)
+    with open(os.path.join(folder, 'bench.md'), 'w') as f:
+        f.write(md)
+    if plots:
+        results['figures'] = write_figures(results, folder)
+    return md

@@ -1,0 +1,62 @@
+# Copyright 2026 The kobuki_mrac authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Section ``robustness``: the MRAC against kinematic only over the wheel-plant family."""
+
+from kobuki_mrac.bench.simulation import row_metrics, simulate_controller
+from kobuki_mrac.bench.targets import TV_RATIO_MAX
+from kobuki_mrac.core.scenarios import robustness_family
+
+__all__ = ['run_robustness']
+
+
+def run_robustness(seed=0, log=None, duration=None):
+    """
+    Run the MRAC and the kinematic-only loop over :func:`robustness_family`.
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the sensing noise.
+    log : callable, optional
+        Progress messages.
+    duration : float, optional
+        Override of the scenario duration [s] (tests).
+
+    Returns
+    -------
+    list of dict
+        Per member: ``member``, ``kinematic`` and ``mrac`` row metrics (odometry RMS, command
+        variation, ...), ``tv_ratio`` (v, w: MRAC over kinematic), ``ok`` (no chatter: both
+        ratios <= :data:`kobuki_mrac.bench.targets.TV_RATIO_MAX`, and RMS <=
+        kinematic).
+
+    """
+    out = []
+    for label, sc in robustness_family():
+        window = sc.window if duration is None else (min(sc.window[0], duration / 3.0),
+                                                     duration)
+        kin = row_metrics(simulate_controller(sc, 'kinematic', seed, duration), window,
+                          sc.limits)
+        ours = row_metrics(simulate_controller(sc, 'mrac', seed, duration), window, sc.limits)
+        ratio = (ours['tv_v'] / max(kin['tv_v'], 1e-9), ours['tv_w'] / max(kin['tv_w'], 1e-9))
+        ok = ours['rms'] <= kin['rms'] and max(ratio) <= TV_RATIO_MAX and ours['finite'] \
+            and ours['within_limits']
+        out.append({'member': label, 'kinematic': kin, 'mrac': ours, 'tv_ratio': list(ratio),
+                    'ok': bool(ok)})
+        if log:
+            log(f'robustness {label}: MRAC {ours["rms"] * 1e3:.2f} mm vs kinematic '
+                f'{kin["rms"] * 1e3:.2f} mm, command variation {ratio[0]:.2f} x / '
+                f'{ratio[1]:.2f} x, fallbacks {ours["fallbacks"]}')
+    return out

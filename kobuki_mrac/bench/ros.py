@@ -1,0 +1,157 @@
+# Copyright 2026 The kobuki_mrac authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The ROS side of the bench: its domain id, the bare relay nodes and the node processes it starts.
+
+The latency section starts its processes as ``python -m kobuki_mrac.bench --relay
+odom|command`` (:func:`relay_main`) and, profiled, ``python -m kobuki_mrac.bench --profile-node
+TARGET OUTFILE`` (:func:`profiled_node_main`); :mod:`kobuki_mrac.bench.__main__` dispatches
+them. rclpy and the message packages are imported only when a node is built.
+"""
+
+import cProfile
+import os
+import signal
+import sys
+
+__all__ = ['default_domain_id', 'relay_node_class', 'relay_main', 'profiled_node_main']
+
+
+def default_domain_id():
+    """Return the ROS_DOMAIN_ID of the bench (``KOBUKI_MRAC_BENCH_DOMAIN_ID``, or the pid's)."""
+    env = os.environ.get('KOBUKI_MRAC_BENCH_DOMAIN_ID')
+    if env:
+        return int(env)
+    # 1..101 (the ids whose DDS ports stay below Linux's ephemeral range), never 0 (the
+    # default); shifted from the test suite's pid % 101 + 1
+    return 1 + (os.getpid() + 50) % 101
+
+
+def relay_node_class(kind):
+    """Return the bare relay node class ``odom`` or ``command`` (imports rclpy)."""
+    from geometry_msgs.msg import Twist, TwistStamped
+    from nav_msgs.msg import Odometry
+    from rclpy.node import Node
+
+    from kobuki_mrac.nodes import qos
+
+    class OdomRelay(Node):
+        """Bare relay ``odom`` (Odometry) -> ``kinematic/cmd_vel`` (TwistStamped)."""
+
+        def __init__(self, **kwargs):
+            super().__init__(kwargs.pop('node_name', 'bench_odom_relay'), **kwargs)
+            self._pub = self.create_publisher(TwistStamped, 'kinematic/cmd_vel',
+                                              qos.qos_for(qos.COMMAND))
+            self.create_subscription(Odometry, 'odom', self._cb, qos.qos_for(qos.ODOMETRY))
+
+        def _cb(self, msg):
+            out = TwistStamped()
+            out.header = msg.header
+            out.twist = msg.twist.twist
+            self._pub.publish(out)
+
+    class CommandRelay(Node):
+        """Bare relay ``kinematic/cmd_vel`` (TwistStamped) -> ``cmd_vel`` (Twist)."""
+
+        def __init__(self, **kwargs):
+            super().__init__(kwargs.pop('node_name', 'bench_command_relay'), **kwargs)
+            self._pub = self.create_publisher(Twist, 'cmd_vel', qos.qos_for(qos.COMMAND))
+            self.create_subscription(TwistStamped, 'kinematic/cmd_vel', self._cb,
+                                     qos.qos_for(qos.COMMAND))
+
+        def _cb(self, msg):
+            self._pub.publish(msg.twist)
+
+    return {'odom': OdomRelay, 'command': CommandRelay}[kind]
+
+
+def _run_node(cls, profile_path=None):
+    """
+    Spin one node until SIGINT or SIGTERM (optionally under cProfile, dumped at the end).
+
+    Like :func:`kobuki_mrac.nodes.runner.run`, but the executor wakes up every 0.1 s, so a
+    node without timers (a bare relay) still sees the signal.
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+    rclpy.init(args=sys.argv, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, interrupt)
+    signal.signal(signal.SIGTERM, interrupt)
+    node = executor = prof = None
+    try:
+        node = cls()
+        if os.environ.get('KOBUKI_MRAC_RELAY_EXECUTOR') == 'events':
+            from kobuki_mrac.nodes.runner import make_executor
+            executor = make_executor()  # the nodes' own executor, for a like-for-like ratio
+        else:
+            executor = SingleThreadedExecutor()  # what a bare rclpy relay spins on
+        executor.add_node(node)
+        if profile_path:
+            prof = cProfile.Profile()
+            prof.enable()
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if prof is not None:
+            prof.disable()
+            prof.dump_stats(profile_path)
+        if executor is not None:
+            executor.shutdown()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def relay_main(argv):
+    """Run a bare relay node: ``python -m kobuki_mrac.bench --relay odom|command``."""
+    kind = argv[1] if len(argv) > 1 else ''
+    if kind not in ('odom', 'command'):
+        print('usage: python -m kobuki_mrac.bench --relay odom|command [--ros-args ...]',
+              file=sys.stderr)
+        return 2
+    return _run_node(relay_node_class(kind))
+
+
+def _node_class(target):
+    """Return the node class of ``relay:odom``, ``relay:command`` or a node module name."""
+    import importlib
+
+    from rclpy.node import Node
+    if target.startswith('relay:'):
+        return relay_node_class(target.split(':', 1)[1])
+    mod = importlib.import_module(target)
+    for name in getattr(mod, '__all__', ()):
+        obj = getattr(mod, name, None)
+        if isinstance(obj, type) and issubclass(obj, Node):
+            return obj
+    raise ValueError(f'no node class in {target}')
+
+
+def profiled_node_main(argv):
+    """
+    Run one node under cProfile from the first spin to the interrupt, then dump the stats.
+
+    ``python -m kobuki_mrac.bench --profile-node TARGET OUTFILE [--ros-args ...]`` with
+    ``TARGET`` a node module (``kobuki_mrac.nodes.mrac_compensator``) or ``relay:odom`` /
+    ``relay:command``. Start-up (imports, node construction) is not profiled.
+    """
+    return _run_node(_node_class(argv[1]), argv[2])

@@ -1,0 +1,134 @@
+# Copyright 2026 The kobuki_mrac authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+One simulated run of a scenario per controller of the bench, and the metrics of a run.
+
+Every controller runs through :func:`kobuki_mrac.core.sim.simulate`; the MRAC with the
+adaptation supervisor (:func:`kobuki_mrac.app.simulation.simulate_supervised`), as on the robot.
+"""
+
+import numpy as np
+
+from kobuki_mrac.app.simulation import simulate_supervised
+from kobuki_mrac.core.metrics import tracking_metrics
+from kobuki_mrac.core.model import KobukiLimits
+from kobuki_mrac.core.sim import SimConfig, simulate
+
+__all__ = ['CONTROLLERS', 'ZERO_RMS', 'simulate_controller', 'row_metrics']
+
+#: controllers of the tracking section: key -> label
+CONTROLLERS = {
+    'kinematic': 'kinematic only',
+    'fixed': 'fixed model-following',
+    'mrac': 'MRAC (ours)',
+    'mrac_dfl': 'MRAC + DFL law',
+    'martins': 'Martins et al. 2008',
+}
+#: below this both RMS values are numerically zero [m]
+ZERO_RMS = 1e-6
+
+
+def simulate_controller(scenario, controller, seed=0, duration=None, plant=None):
+    """
+    Simulate a scenario with one of :data:`CONTROLLERS` or ``floor``.
+
+    The MRAC runs as on the robot: with the adaptation supervisor
+    (:func:`kobuki_mrac.app.simulation.simulate_supervised`).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        What to run.
+    controller : str
+        A key of :data:`CONTROLLERS`, or ``floor`` (tangent law, perfect base).
+    seed : int
+        Seed of the base's noise.
+    duration : float, optional
+        Override of the scenario duration [s].
+    plant : str, optional
+        ``wheels`` or ``theta`` (default: the scenario's).
+
+    Returns
+    -------
+    Trace
+        The run.
+
+    """
+    if controller == 'floor':
+        return simulate(scenario, SimConfig(controller='kinematic', perfect_plant=True,
+                                            duration=duration, seed=seed))
+    if controller == 'mrac_dfl':
+        return simulate_supervised(scenario, SimConfig(controller='mrac', kinematic='dfl',
+                                                       duration=duration, seed=seed,
+                                                       plant=plant))
+    if controller == 'mrac':
+        return simulate_supervised(scenario, SimConfig(controller='mrac', duration=duration,
+                                                       seed=seed, plant=plant))
+    if controller in ('kinematic', 'fixed', 'martins'):
+        return simulate(scenario, SimConfig(controller=controller, duration=duration,
+                                            seed=seed, plant=plant))
+    raise ValueError(f'unknown controller {controller!r}; known: '
+                     f'{", ".join(list(CONTROLLERS) + ["floor"])}')
+
+
+def _tv(x, t):
+    """Total variation per second of a sampled signal."""
+    return float(np.sum(np.abs(np.diff(x))) / (t[-1] - t[0])) if len(t) > 1 else 0.0
+
+
+def row_metrics(trace, window, limits=None):
+    """
+    Measure a run over a window: odometry, true-pose and drift errors, commands, adaptation.
+
+    Parameters
+    ----------
+    trace : Trace
+        The run.
+    window : tuple of float
+        Time window [s] (:func:`kobuki_mrac.core.metrics.tracking_metrics`).
+    limits : KobukiLimits, optional
+        Limits every command must be within (default unlimited).
+
+    Returns
+    -------
+    dict
+        ``rms``, ``max`` of the odometry-tracking error, ``rms_true``, ``max_true``,
+        ``rms_drift``, ``max_drift`` [m], ``iae``, energies, ``tv_v``, ``tv_w``,
+        ``rms_heading``, ``rms_velocity_error``, ``saturated_fraction``, ``final_theta_hat``,
+        ``fallbacks`` (supervisor), ``finite`` and ``within_limits``.
+
+    """
+    m = tracking_metrics(trace, window)
+    mask = (trace['t'] >= m['window'][0] - 1e-9) & (trace['t'] <= m['window'][1] + 1e-9)
+    ev = (trace['v_c'] - trace['v'])[mask]
+    ew = (trace['w_c'] - trace['w'])[mask]
+    e_odom = np.hypot(trace['x_odom'] - trace['x_ref'], trace['y_odom'] - trace['y_ref'])[mask]
+    drift = np.hypot(trace['x_odom'] - trace['x'], trace['y_odom'] - trace['y'])[mask]
+    t = trace['t'][mask]
+    lim = limits if limits is not None else KobukiLimits.unlimited()
+    within = all(lim.within(v, w) for v, w in zip(trace['v_cmd'], trace['w_cmd']))
+    sup = trace.meta.get('supervisor') or {}
+    return {'rms': float(np.sqrt(np.mean(e_odom ** 2))), 'max': float(np.max(e_odom)),
+            'rms_true': m['rms_position'], 'max_true': m['max_position'],
+            'rms_drift': float(np.sqrt(np.mean(drift ** 2))), 'max_drift': float(np.max(drift)),
+            'iae': m['iae_position'], 'energy_v': m['energy_v'], 'energy_w': m['energy_w'],
+            'tv_v': _tv(trace['v_cmd'][mask], t), 'tv_w': _tv(trace['w_cmd'][mask], t),
+            'rms_heading': m['rms_heading'],
+            'rms_velocity_error': [float(np.sqrt(np.mean(ev ** 2))),
+                                   float(np.sqrt(np.mean(ew ** 2)))],
+            'saturated_fraction': m['saturated_fraction'],
+            'final_theta_hat': m['final_theta_hat'],
+            'fallbacks': sup.get('n_fallbacks'),
+            'finite': bool(np.all(np.isfinite(trace.data[:, :17]))), 'within_limits': within}

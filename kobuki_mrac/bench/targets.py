@@ -1,0 +1,215 @@
+# Copyright 2026 The kobuki_mrac authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The targets of the bench, and the judge of the results.
+
+Every target is PASS, MISS (with a note saying why) or n/a (not measured).
+"""
+
+from kobuki_mrac.bench.simulation import ZERO_RMS
+from kobuki_mrac.bench.text import fmt, mm
+from kobuki_mrac.bench.tracking import RECOVERY_ERROR
+
+__all__ = ['TARGETS', 'BASELINES', 'TV_RATIO_MAX', 'evaluate_targets']
+
+#: what the MRAC must beat on every kobuki-* scenario (mrac_dfl is ours, not a baseline)
+BASELINES = ('kinematic', 'fixed', 'martins')
+#: the targets of issue 5
+TARGETS = {
+    'floor_ratio_eight': 1.5,
+    'mc_failures': 0,
+    'step_median_us': 100.0,
+    'latency_ratio': 1.3,
+    'lockstep_rtf': 10.0,
+    'offline_rtf': 500.0,
+}
+#: the wheel plant's targets: recovery after a fault [s], command variation over that of the
+#: kinematic-only command, payload ratios, identification, speed
+RECOVERY_MAX = 5.0
+TV_RATIO_MAX = 3.0
+PAYLOAD_VS_FIXED = 0.7
+PAYLOAD_VS_KINEMATIC = 0.5
+HELD_OUT_R2_MIN = 0.95
+WHEELS_OFFLINE_RTF = 200.0
+LOCKSTEP_RTF_WHEELS = 20.0
+MC_WALL_MAX = 60.0
+
+
+def _target(name, value, target, ok, note=''):
+    return {'target': name, 'value': value, 'goal': target,
+            'status': 'n/a' if ok is None else ('PASS' if ok else 'MISS'), 'note': note}
+
+
+def evaluate_targets(results):
+    """
+    Judge the measured numbers against the issue's targets.
+
+    Parameters
+    ----------
+    results : dict
+        The sections' results (as :func:`kobuki_mrac.bench.cli.run_bench` collects them).
+
+    Returns
+    -------
+    list of dict
+        ``target``, ``value``, ``goal``, ``status`` (PASS, MISS or n/a when not measured) and
+        ``note`` (why a target is missed).
+
+    """
+    out = []
+    rows = results.get('tracking')
+    if rows:
+        for row in rows:
+            ctl = row['controllers']
+            name, plant = row['scenario'], row['plant']
+            if not name.startswith(('kobuki-', 'fault-')) or 'mrac' not in ctl:
+                continue
+            ours = ctl['mrac']['rms']
+            tag = f'{name} ({plant} plant)'
+            beaten = [(b, ctl[b]['rms']) for b in BASELINES if b in ctl
+                      and ours > ctl[b]['rms'] * (1.0 + 1e-9) + ZERO_RMS]
+            note = '; '.join(f'{b} is lower ({mm(r)} mm vs {mm(ours)} mm)' for b, r in beaten)
+            out.append(_target(f'MRAC odometry RMS [mm] <= every baseline on {tag}',
+                               ours * 1e3, 'min(' + ', '.join(BASELINES) + ')', not beaten,
+                               note))
+            if plant != 'wheels':
+                continue
+            if 'kinematic' in ctl:
+                kin = ctl['kinematic']
+                ratio = max(ctl['mrac']['tv_v'] / max(kin['tv_v'], 1e-9),
+                            ctl['mrac']['tv_w'] / max(kin['tv_w'], 1e-9))
+                out.append(_target(f'MRAC command variation / kinematic-only on {tag}', ratio,
+                                   f'<= {TV_RATIO_MAX:g} (v and w)', ratio <= TV_RATIO_MAX,
+                                   '' if ratio <= TV_RATIO_MAX else
+                                   f'TV v {ctl["mrac"]["tv_v"]:.2f} vs {kin["tv_v"]:.2f}, '
+                                   f'w {ctl["mrac"]["tv_w"]:.2f} vs {kin["tv_w"]:.2f}; '
+                                   f'fallbacks {ctl["mrac"].get("fallbacks")}'))
+            if name == 'kobuki-payload':
+                for b, goal in (('fixed', PAYLOAD_VS_FIXED), ('kinematic', PAYLOAD_VS_KINEMATIC)):
+                    if b in ctl:
+                        r = ours / ctl[b]['rms']
+                        out.append(_target(f'MRAC / {b} with a 5 kg payload ({plant} plant)', r,
+                                           f'<= {goal:g}', r <= goal,
+                                           '' if r <= goal else
+                                           f'{mm(ours)} mm vs {mm(ctl[b]["rms"])} mm'))
+            rec = ctl['mrac'].get('recovery')
+            if rec is not None:
+                out.append(_target(f'MRAC back within {RECOVERY_ERROR * 100:g} cm after the '
+                                   f'fault of {name} [s]', rec, f'<= {RECOVERY_MAX:g}',
+                                   rec <= RECOVERY_MAX, '' if rec <= RECOVERY_MAX else
+                                   'the robot is behind the moving reference after the fault '
+                                   'and closes the gap at most at the speed limit; kinematic '
+                                   f'only: {fmt(ctl.get("kinematic", {}).get("recovery"), 2)} '
+                                   's'))
+            ok = ctl['mrac']['finite'] and ctl['mrac']['within_limits']
+            if not ok:
+                out.append(_target(f'MRAC commands finite and within the limits on {tag}',
+                                   False, 'True', False, 'a non-finite or out-of-limit command'))
+        eight = next((r for r in rows if r['scenario'] == 'kobuki-eight'
+                      and r['plant'] == 'theta'), None)
+        if eight is not None and 'mrac' in eight['controllers']:
+            ratio = eight['controllers']['mrac']['ratio_floor']
+            goal = TARGETS['floor_ratio_eight']
+            out.append(_target('MRAC RMS / floor on kobuki-eight (theta plant)', ratio,
+                               f'<= {goal}', None if ratio is None else ratio <= goal))
+    rob = results.get('robustness')
+    if rob:
+        bad = [r['member'] for r in rob if not r['ok']]
+        out.append(_target(f'robustness family ({len(rob)} wheel plants): no chatter, never '
+                           'worse than kinematic only', len(bad), '0 members failing',
+                           not bad, ('failing: ' + ', '.join(bad)) if bad else ''))
+    ident = results.get('identification')
+    if ident:
+        worst = min(ident, key=lambda r: min(r['held_out_r2']))
+        low = min(worst['held_out_r2'])
+        out.append(_target('identification from a wheel-plant bag: held-out free-run R^2 '
+                           '(worst of v, w, every configuration)', low,
+                           f'>= {HELD_OUT_R2_MIN}', low >= HELD_OUT_R2_MIN,
+                           '' if low >= HELD_OUT_R2_MIN else
+                           f'worst: {worst.get("config", "?")}; the theta model misses the '
+                           'wheel plant (see the README: where the theta model misses)'))
+    for mc in (results.get('montecarlo_wheels'), results.get('montecarlo')):
+        if not mc:
+            continue
+        s = mc['controllers'].get('mrac')
+        if s is not None:
+            note = ''
+            if s['failures']:
+                note = (f'failed runs {s["failed_runs"][:10]}'
+                        + (f', errors {s["errors"][:3]}' if s['errors'] else ''))
+            out.append(_target(f'Monte-Carlo failures of MRAC ({mc["runs"]} {mc["kind"]} '
+                               'plants)', s['failures'], '0', s['failures'] == 0, note))
+            if mc['kind'] == 'wheels':
+                out.append(_target(f'Monte-Carlo wall time ({mc["runs"]} runs x '
+                                   f'{len(mc["controllers"])} controllers, {mc["workers"]} '
+                                   'workers) [s]', mc['wall_time'], f'<= {MC_WALL_MAX:g}',
+                                   mc['wall_time'] <= MC_WALL_MAX,
+                                   '' if mc['wall_time'] <= MC_WALL_MAX else
+                                   'see where_the_time_goes.offline (the same loop)'))
+        others = {c: v['failures'] for c, v in mc['controllers'].items() if c != 'mrac'}
+        if others:
+            out.append(_target(f'Monte-Carlo failures of the baselines ({mc["kind"]}, for '
+                               'information)', others, 'reported', None))
+    vel = results.get('velocity')
+    if vel:
+        for t in vel['targets']:
+            t = dict(t)
+            if t['status'] == 'MISS' and not t['note']:
+                t['note'] = 'see the velocity table'
+            out.append(t)
+    comp = results.get('compute')
+    if comp:
+        med = comp['mrac']['median_us']
+        goal = TARGETS['step_median_us']
+        note = ''
+        if comp['steps'] < 10000:
+            note = f'quick run: {comp["steps"]} steps (the target asks for >= 10000)'
+        if med > goal:
+            note = (note + '; ' if note else '') + 'see where_the_time_goes.compute'
+        out.append(_target('core step (kinematic + MRAC + RLS) median [us]', med,
+                           f'<= {goal:g}', med <= goal, note))
+    lat = results.get('latency')
+    if lat:
+        if 'error' in lat:
+            out.append(_target('latency ratio chain / relays (median)', None,
+                               f'<= {TARGETS["latency_ratio"]}', None, lat['error']))
+        else:
+            ratio = lat['ratio']
+            goal = TARGETS['latency_ratio']
+            note = ''
+            if ratio is not None and ratio > goal:
+                extra = lat['chain']['median_ms'] - lat['relay']['median_ms']
+                note = (f'the chain adds {extra:.3f} ms per message over two bare relays; '
+                        'see where_the_time_goes.latency')
+            out.append(_target('latency ratio chain / relays (median)', ratio, f'<= {goal}',
+                               None if ratio is None else ratio <= goal, note))
+    speed = results.get('speed')
+    if speed:
+        ls = speed.get('lockstep', {})
+        goal = LOCKSTEP_RTF_WHEELS
+        if ls.get('available'):
+            rtf = ls['real_time_factor']
+            note = '' if rtf >= goal else 'see where_the_time_goes.lockstep'
+            out.append(_target('lockstep chain real-time factor', rtf, f'>= {goal:g}',
+                               rtf >= goal, note))
+        else:
+            out.append(_target('lockstep chain real-time factor', None, f'>= {goal:g}', None,
+                               ls.get('reason', 'not available')))
+        for plant, goal in (('wheels', WHEELS_OFFLINE_RTF), ('theta', TARGETS['offline_rtf'])):
+            off = speed['offline'][plant]['real_time_factor']
+            out.append(_target(f'offline simulator real-time factor ({plant} plant)', off,
+                               f'>= {goal:g}', off >= goal,
+                               '' if off >= goal else 'see where_the_time_goes.offline'))
+    return out
