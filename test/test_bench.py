@@ -33,7 +33,7 @@ from kobuki_mrac import cli
 from kobuki_mrac.bench.montecarlo import (draw_montecarlo, draw_montecarlo_physical,
                                           MC_CONTROLLERS)
 from kobuki_mrac.bench.simulation import CONTROLLERS
-from kobuki_mrac.bench.targets import evaluate_targets
+from kobuki_mrac.bench.targets import evaluate_targets, TARGETS
 
 
 def _finite(x):
@@ -242,6 +242,26 @@ def test_evaluate_targets_pass_and_miss():
     t = {x['target']: x for x in evaluate_targets(res)}
     assert t['MRAC odometry RMS [mm] <= every baseline on kobuki-payload (wheels plant)'][
         'status'] == 'PASS'
+
+
+def test_goals_come_from_the_targets_table(monkeypatch):
+    """Each goal is read from the one table keyed by id: moving a goal moves its verdict."""
+    row = {'scenario': 'kobuki-payload', 'plant': 'wheels', 'window': [20, 60],
+           'floor': {'rms_true': 1e-3},
+           'controllers': {'kinematic': _ctl(4e-2, (0.2, 1.0)), 'fixed': _ctl(2e-3),
+                           'mrac': _ctl(1.2e-3, (0.5, 3.5))}}
+    res = {'tracking': [row], 'compute': {'steps': 20000, 'mrac': {'median_us': 20.0}}}
+
+    def status():
+        return {x['target']: (x['status'], x['goal']) for x in evaluate_targets(res)}
+    tv = 'MRAC command variation / kinematic-only on kobuki-payload (wheels plant)'
+    step = 'core step (kinematic + MRAC + RLS) median [us]'
+    assert status()[tv] == ('MISS', '<= 3 (v and w)')
+    assert status()[step] == ('PASS', '<= 100')
+    monkeypatch.setitem(TARGETS, 'tv_ratio', 4.0)
+    monkeypatch.setitem(TARGETS, 'step_median_us', 10.0)
+    assert status()[tv] == ('PASS', '<= 4 (v and w)')
+    assert status()[step] == ('MISS', '<= 10')
 
 
 def _module_main(*args):

@@ -45,7 +45,7 @@ Sections (``--sections``, all by default), one module each:
 - ``speed`` (:mod:`.speed`): lockstep real-time factor of the node chain
   (:mod:`kobuki_mrac.nodes.chain`) and of the offline simulator.
 
-Every target (:mod:`.targets`) is printed PASS or MISS; a MISS
+Every target (:mod:`.targets`, one table of goals keyed by id) is printed PASS or MISS; a MISS
 says why and, for a speed target, where the time goes (:mod:`.diagnosis`, a cProfile summary
 by :mod:`.profiling`). ``--out DIR`` gets ``bench.json``, ``bench.md`` (:mod:`.report`) and
 PNG figures (:mod:`.figures`), written atomically. The command line is :mod:`.cli`

@@ -18,7 +18,7 @@ import os
 
 from kobuki_mrac.bench.figures import write_figures
 from kobuki_mrac.bench.simulation import CONTROLLERS
-from kobuki_mrac.bench.targets import TV_RATIO_MAX
+from kobuki_mrac.bench.targets import TARGETS
 from kobuki_mrac.bench.text import fmt, fmt_value, md_table, mm
 from kobuki_mrac.bench.tracking import RECOVERY_ERROR
 from kobuki_mrac.tools.common import write_json
@@ -111,7 +111,7 @@ def markdown_report(results):
         parts.append('One property at a time around the default TurtleBot2, and the corner with '
                      'all of them at once; the controller is the same default everywhere. A '
                      f'member passes when the MRAC is not worse than kinematic only and its '
-                     f'command variation is <= {TV_RATIO_MAX:g} x the kinematic-only '
+                     f'command variation is <= {TARGETS["tv_ratio"]:g} x the kinematic-only '
                      "command's.\n")
         parts.append(md_table(['member', 'kinematic [mm]', 'MRAC [mm]', 'MRAC / kinematic',
                                'TV ratio v', 'TV ratio w', 'fallbacks', 'status'], [

@@ -15,7 +15,7 @@
 """Section ``robustness``: the MRAC against kinematic only over the wheel-plant family."""
 
 from kobuki_mrac.bench.simulation import row_metrics, simulate_controller
-from kobuki_mrac.bench.targets import TV_RATIO_MAX
+from kobuki_mrac.bench.targets import TARGETS
 from kobuki_mrac.core.scenarios import robustness_family
 
 __all__ = ['run_robustness']
@@ -39,7 +39,7 @@ def run_robustness(seed=0, log=None, duration=None):
     list of dict
         Per member: ``member``, ``kinematic`` and ``mrac`` row metrics (odometry RMS, command
         variation, ...), ``tv_ratio`` (v, w: MRAC over kinematic), ``ok`` (no chatter: both
-        ratios <= :data:`kobuki_mrac.bench.targets.TV_RATIO_MAX`, and RMS <=
+        ratios <= ``TARGETS['tv_ratio']`` of :mod:`kobuki_mrac.bench.targets`, and RMS <=
         kinematic).
 
     """
@@ -51,8 +51,8 @@ def run_robustness(seed=0, log=None, duration=None):
                           sc.limits)
         ours = row_metrics(simulate_controller(sc, 'mrac', seed, duration), window, sc.limits)
         ratio = (ours['tv_v'] / max(kin['tv_v'], 1e-9), ours['tv_w'] / max(kin['tv_w'], 1e-9))
-        ok = ours['rms'] <= kin['rms'] and max(ratio) <= TV_RATIO_MAX and ours['finite'] \
-            and ours['within_limits']
+        ok = ours['rms'] <= kin['rms'] and max(ratio) <= TARGETS['tv_ratio'] \
+            and ours['finite'] and ours['within_limits']
         out.append({'member': label, 'kinematic': kin, 'mrac': ours, 'tv_ratio': list(ratio),
                     'ok': bool(ok)})
         if log:

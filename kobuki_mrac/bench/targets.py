@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-The targets of the bench, and the judge of the results.
+The targets of the bench: one table of goals keyed by id, and the judge of the results.
 
 Every target is PASS, MISS (with a note saying why) or n/a (not measured).
 """
@@ -22,29 +22,30 @@ from kobuki_mrac.bench.simulation import ZERO_RMS
 from kobuki_mrac.bench.text import fmt, mm
 from kobuki_mrac.bench.tracking import RECOVERY_ERROR
 
-__all__ = ['TARGETS', 'BASELINES', 'TV_RATIO_MAX', 'evaluate_targets']
+__all__ = ['TARGETS', 'BASELINES', 'evaluate_targets']
 
 #: what the MRAC must beat on every kobuki-* scenario (mrac_dfl is ours, not a baseline)
 BASELINES = ('kinematic', 'fixed', 'martins')
-#: the targets of issue 5
+#: every goal the bench judges, by target id (the target's text says what is measured on what)
 TARGETS = {
-    'floor_ratio_eight': 1.5,
-    'mc_failures': 0,
-    'step_median_us': 100.0,
-    'latency_ratio': 1.3,
-    'lockstep_rtf': 10.0,
-    'offline_rtf': 500.0,
+    # tracking, on every kobuki-* and fault-* scenario
+    'floor_ratio_eight': 1.5,  # MRAC RMS / floor on kobuki-eight, theta plant (<=)
+    'tv_ratio': 3.0,  # MRAC command variation / kinematic-only's, v and w, wheel plant (<=)
+    'payload_vs_fixed': 0.7,  # MRAC / fixed RMS with a 5 kg payload (<=)
+    'payload_vs_kinematic': 0.5,  # MRAC / kinematic-only RMS with a 5 kg payload (<=)
+    'recovery_s': 5.0,  # back within RECOVERY_ERROR after a fault [s] (<=)
+    # identification
+    'held_out_r2': 0.95,  # held-out free-run R^2, worst of v, w and the plants (>=)
+    # Monte-Carlo
+    'mc_failures': 0,  # failures of the MRAC (<=)
+    'mc_wall_s': 60.0,  # wall time of the wheel-plant Monte-Carlo [s] (<=)
+    # compute, latency, speed
+    'step_median_us': 100.0,  # core step (kinematic + MRAC + RLS) median [us] (<=)
+    'latency_ratio': 1.3,  # odom -> cmd_vel, chain / bare relays, median (<=)
+    'lockstep_rtf': 20.0,  # lockstep node chain real-time factor (>=)
+    'offline_rtf_wheels': 200.0,  # offline simulator real-time factor, wheel plant (>=)
+    'offline_rtf_theta': 500.0,  # offline simulator real-time factor, theta plant (>=)
 }
-#: the wheel plant's targets: recovery after a fault [s], command variation over that of the
-#: kinematic-only command, payload ratios, identification, speed
-RECOVERY_MAX = 5.0
-TV_RATIO_MAX = 3.0
-PAYLOAD_VS_FIXED = 0.7
-PAYLOAD_VS_KINEMATIC = 0.5
-HELD_OUT_R2_MIN = 0.95
-WHEELS_OFFLINE_RTF = 200.0
-LOCKSTEP_RTF_WHEELS = 20.0
-MC_WALL_MAX = 60.0
 
 
 def _target(name, value, target, ok, note=''):
@@ -54,7 +55,7 @@ def _target(name, value, target, ok, note=''):
 
 def evaluate_targets(results):
     """
-    Judge the measured numbers against the issue's targets.
+    Judge the measured numbers against the goals of :data:`TARGETS`.
 
     Parameters
     ----------
@@ -90,14 +91,16 @@ def evaluate_targets(results):
                 kin = ctl['kinematic']
                 ratio = max(ctl['mrac']['tv_v'] / max(kin['tv_v'], 1e-9),
                             ctl['mrac']['tv_w'] / max(kin['tv_w'], 1e-9))
+                goal = TARGETS['tv_ratio']
                 out.append(_target(f'MRAC command variation / kinematic-only on {tag}', ratio,
-                                   f'<= {TV_RATIO_MAX:g} (v and w)', ratio <= TV_RATIO_MAX,
-                                   '' if ratio <= TV_RATIO_MAX else
+                                   f'<= {goal:g} (v and w)', ratio <= goal,
+                                   '' if ratio <= goal else
                                    f'TV v {ctl["mrac"]["tv_v"]:.2f} vs {kin["tv_v"]:.2f}, '
                                    f'w {ctl["mrac"]["tv_w"]:.2f} vs {kin["tv_w"]:.2f}; '
                                    f'fallbacks {ctl["mrac"].get("fallbacks")}'))
             if name == 'kobuki-payload':
-                for b, goal in (('fixed', PAYLOAD_VS_FIXED), ('kinematic', PAYLOAD_VS_KINEMATIC)):
+                for b in ('fixed', 'kinematic'):
+                    goal = TARGETS[f'payload_vs_{b}']
                     if b in ctl:
                         r = ours / ctl[b]['rms']
                         out.append(_target(f'MRAC / {b} with a 5 kg payload ({plant} plant)', r,
@@ -106,9 +109,10 @@ def evaluate_targets(results):
                                            f'{mm(ours)} mm vs {mm(ctl[b]["rms"])} mm'))
             rec = ctl['mrac'].get('recovery')
             if rec is not None:
+                goal = TARGETS['recovery_s']
                 out.append(_target(f'MRAC back within {RECOVERY_ERROR * 100:g} cm after the '
-                                   f'fault of {name} [s]', rec, f'<= {RECOVERY_MAX:g}',
-                                   rec <= RECOVERY_MAX, '' if rec <= RECOVERY_MAX else
+                                   f'fault of {name} [s]', rec, f'<= {goal:g}',
+                                   rec <= goal, '' if rec <= goal else
                                    'the robot is behind the moving reference after the fault '
                                    'and closes the gap at most at the speed limit; kinematic '
                                    f'only: {fmt(ctl.get("kinematic", {}).get("recovery"), 2)} '
@@ -134,10 +138,10 @@ def evaluate_targets(results):
     if ident:
         worst = min(ident, key=lambda r: min(r['held_out_r2']))
         low = min(worst['held_out_r2'])
+        goal = TARGETS['held_out_r2']
         out.append(_target('identification from a wheel-plant bag: held-out free-run R^2 '
                            '(worst of v, w, every configuration)', low,
-                           f'>= {HELD_OUT_R2_MIN}', low >= HELD_OUT_R2_MIN,
-                           '' if low >= HELD_OUT_R2_MIN else
+                           f'>= {goal}', low >= goal, '' if low >= goal else
                            f'worst: {worst.get("config", "?")}; the theta model misses the '
                            'wheel plant (see the README: where the theta model misses)'))
     for mc in (results.get('montecarlo_wheels'), results.get('montecarlo')):
@@ -149,14 +153,16 @@ def evaluate_targets(results):
             if s['failures']:
                 note = (f'failed runs {s["failed_runs"][:10]}'
                         + (f', errors {s["errors"][:3]}' if s['errors'] else ''))
+            goal = TARGETS['mc_failures']
             out.append(_target(f'Monte-Carlo failures of MRAC ({mc["runs"]} {mc["kind"]} '
-                               'plants)', s['failures'], '0', s['failures'] == 0, note))
+                               'plants)', s['failures'], f'{goal}', s['failures'] <= goal, note))
             if mc['kind'] == 'wheels':
+                wall = TARGETS['mc_wall_s']
                 out.append(_target(f'Monte-Carlo wall time ({mc["runs"]} runs x '
                                    f'{len(mc["controllers"])} controllers, {mc["workers"]} '
-                                   'workers) [s]', mc['wall_time'], f'<= {MC_WALL_MAX:g}',
-                                   mc['wall_time'] <= MC_WALL_MAX,
-                                   '' if mc['wall_time'] <= MC_WALL_MAX else
+                                   'workers) [s]', mc['wall_time'], f'<= {wall:g}',
+                                   mc['wall_time'] <= wall,
+                                   '' if mc['wall_time'] <= wall else
                                    'see where_the_time_goes.offline (the same loop)'))
         others = {c: v['failures'] for c, v in mc['controllers'].items() if c != 'mrac'}
         if others:
@@ -198,7 +204,7 @@ def evaluate_targets(results):
     speed = results.get('speed')
     if speed:
         ls = speed.get('lockstep', {})
-        goal = LOCKSTEP_RTF_WHEELS
+        goal = TARGETS['lockstep_rtf']
         if ls.get('available'):
             rtf = ls['real_time_factor']
             note = '' if rtf >= goal else 'see where_the_time_goes.lockstep'
@@ -207,7 +213,8 @@ def evaluate_targets(results):
         else:
             out.append(_target('lockstep chain real-time factor', None, f'>= {goal:g}', None,
                                ls.get('reason', 'not available')))
-        for plant, goal in (('wheels', WHEELS_OFFLINE_RTF), ('theta', TARGETS['offline_rtf'])):
+        for plant in ('wheels', 'theta'):
+            goal = TARGETS[f'offline_rtf_{plant}']
             off = speed['offline'][plant]['real_time_factor']
             out.append(_target(f'offline simulator real-time factor ({plant} plant)', off,
                                f'>= {goal:g}', off >= goal,
