@@ -20,6 +20,7 @@ the JSON structure, finite numbers and the files written. No timing assertions: 
 are only checked to be finite and positive.
 """
 
+import cProfile
 import json
 import math
 import os
@@ -32,6 +33,7 @@ import pytest
 from kobuki_mrac import cli
 from kobuki_mrac.bench.montecarlo import (draw_montecarlo, draw_montecarlo_physical,
                                           MC_CONTROLLERS)
+from kobuki_mrac.bench.profiling import process_profile
 from kobuki_mrac.bench.simulation import CONTROLLERS
 from kobuki_mrac.bench.targets import evaluate_targets, TARGETS
 
@@ -262,6 +264,22 @@ def test_goals_come_from_the_targets_table(monkeypatch):
     monkeypatch.setitem(TARGETS, 'step_median_us', 10.0)
     assert status()[tv] == ('PASS', '<= 4 (v and w)')
     assert status()[step] == ('MISS', '<= 10')
+
+
+def test_process_profile_summary(tmp_path):
+    """A process's profile is summarized: busy time, its areas and top functions, shares."""
+    prof = cProfile.Profile()
+    prof.enable()
+    sorted(math.sqrt(i) for i in range(20000))
+    prof.disable()
+    path = str(tmp_path / 'p.prof')
+    prof.dump_stats(path)
+    s = process_profile(path, 100)
+    assert s['busy_s'] > 0.0 and s['idle_s'] == 0.0  # nothing waited on a wait set
+    assert s['busy_us_per_message'] == pytest.approx(s['busy_s'] / 100 * 1e6)
+    assert 0 < len(s['top']) <= 6
+    assert sum(a['share'] for a in s['by_area']) == pytest.approx(1.0)
+    assert process_profile(path, 0)['busy_us_per_message'] is None
 
 
 def _module_main(*args):

@@ -22,7 +22,6 @@ into ``--out`` (atomically).
 """
 
 import argparse
-import datetime
 import os
 import time
 
@@ -40,7 +39,7 @@ from kobuki_mrac.bench.targets import evaluate_targets
 from kobuki_mrac.bench.tracking import run_tracking, tracking_scenarios
 from kobuki_mrac.bench.velocity import run_velocity
 from kobuki_mrac.core.scenarios import get_scenario
-from kobuki_mrac.tools.common import output_dir, UserError
+from kobuki_mrac.tools.common import default_run_dir, output_dir, UserError
 
 __all__ = ['SECTIONS', 'build_parser', 'run_bench', 'main']
 
@@ -160,11 +159,6 @@ def run_bench(a, log=print):
     return res
 
 
-def _default_out():
-    stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
-    return os.path.join(os.getcwd(), 'runs', f'{stamp}-bench')
-
-
 def main(args):
     """
     Run ``kobuki_mrac bench`` (called by :mod:`kobuki_mrac.cli` with ``args.rest``).
@@ -188,7 +182,7 @@ def main(args):
         a = parser.parse_args(argv)
     except SystemExit as exc:  # --help, or argparse's own error message
         return int(exc.code or 0)
-    out = a.out or _default_out()
+    out = a.out or default_run_dir('bench')
     with output_dir(out, a.overwrite) as tmp:
         md = write_report(tmp, run_bench(a), plots=not a.no_plots)
     print()

@@ -25,6 +25,14 @@ from kobuki_mrac.bench.text import fmt
 __all__ = ['write_figures']
 
 
+def _save(plt, fig, folder, name):
+    """Lay out, write ``folder/name`` and close a figure; return ``name``."""
+    fig.tight_layout()
+    fig.savefig(os.path.join(folder, name), dpi=110)
+    plt.close(fig)
+    return name
+
+
 def write_figures(results, folder):
     """
     Write the PNG figures of the sections in ``results`` into ``folder``.
@@ -62,10 +70,7 @@ def write_figures(results, folder):
         ax.set_title('Tracking on the wheel plant, every sensing effect on')
         ax.legend(fontsize=8, ncol=3)
         ax.grid(True, axis='y', which='both', alpha=0.3)
-        fig.tight_layout()
-        written.append('tracking_rms.png')
-        fig.savefig(os.path.join(folder, written[-1]), dpi=110)
-        plt.close(fig)
+        written.append(_save(plt, fig, folder, 'tracking_rms.png'))
     steps = results.get('step_responses')
     if steps:
         fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
@@ -80,10 +85,7 @@ def write_figures(results, folder):
         axes[0].set_ylabel('velocity / command')
         axes[0].legend(fontsize=8)
         fig.suptitle('Wheel plant: factory PID (proportional-dominant, 1 s integral time)')
-        fig.tight_layout()
-        written.append('plant_steps.png')
-        fig.savefig(os.path.join(folder, written[-1]), dpi=110)
-        plt.close(fig)
+        written.append(_save(plt, fig, folder, 'plant_steps.png'))
     mc = results.get('montecarlo_wheels') or results.get('montecarlo')
     if mc:
         fig, ax = plt.subplots(figsize=(7, 4.5))
@@ -102,10 +104,7 @@ def write_figures(results, folder):
                      'plants')
         ax.legend(fontsize=8)
         ax.grid(True, axis='y', which='both', alpha=0.3)
-        fig.tight_layout()
-        written.append('montecarlo_rms.png')
-        fig.savefig(os.path.join(folder, written[-1]), dpi=110)
-        plt.close(fig)
+        written.append(_save(plt, fig, folder, 'montecarlo_rms.png'))
     lat = results.get('latency')
     if lat and 'error' not in lat and lat['chain']['n'] and lat['relay']['n']:
         fig, ax = plt.subplots(figsize=(7, 4.5))
@@ -120,8 +119,5 @@ def write_figures(results, folder):
         ax.set_ylabel('messages')
         ax.set_title(f'Latency, ratio of medians {fmt(lat["ratio"], 2)}')
         ax.legend(fontsize=8)
-        fig.tight_layout()
-        written.append('latency_hist.png')
-        fig.savefig(os.path.join(folder, written[-1]), dpi=110)
-        plt.close(fig)
+        written.append(_save(plt, fig, folder, 'latency_hist.png'))
     return written

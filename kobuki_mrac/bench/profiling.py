@@ -49,15 +49,37 @@ def _is_wait(filename, name):
         name.endswith('.wait>') or 'WaitSet.wait' in name)
 
 
+def _summary(stats, total, n):
+    """Return ``by_area`` and the ``n`` functions with the most own time (``top``)."""
+    areas = {}
+    for (fn, _, name), v in stats.items():
+        a = _area(fn, name)
+        areas[a] = areas.get(a, 0.0) + v[2]
+    rows = sorted(stats.items(), key=lambda kv: kv[1][2], reverse=True)[:n]
+    return {'by_area': [{'area': a, 'tottime_s': float(t), 'share': float(t / total)}
+                        for a, t in sorted(areas.items(), key=lambda kv: -kv[1])],
+            'top': [{'function': f'{os.path.basename(fn)}:{line}({name})', 'calls': int(v[1]),
+                     'tottime_s': float(v[2]), 'share': float(v[2] / total)}
+                    for (fn, line, name), v in rows]}
+
+
 def profile_top(func, n=8):
     """
     Run ``func`` under cProfile.
 
+    Parameters
+    ----------
+    func : callable
+        What to profile (no arguments).
+    n : int
+        How many functions ``top`` lists.
+
     Returns
     -------
     dict
-        ``top``: the ``n`` functions with the most own time; ``by_area``: own time summed by
-        area (core, nodes, message classes, rclpy Python, rclpy C, stdlib, other).
+        ``total_s``; ``top``: the ``n`` functions with the most own time; ``by_area``: own
+        time summed by area (core, nodes, message classes, rclpy Python, rclpy C, stdlib,
+        other).
 
     """
     prof = cProfile.Profile()
@@ -68,17 +90,7 @@ def profile_top(func, n=8):
         prof.disable()
     st = pstats.Stats(prof)
     total = sum(v[2] for v in st.stats.values()) or 1.0
-    rows = sorted(st.stats.items(), key=lambda kv: kv[1][2], reverse=True)[:n]
-    areas = {}
-    for (fn, _, name), v in st.stats.items():
-        a = _area(fn, name)
-        areas[a] = areas.get(a, 0.0) + v[2]
-    return {'total_s': float(total),
-            'by_area': [{'area': a, 'tottime_s': float(t), 'share': float(t / total)}
-                        for a, t in sorted(areas.items(), key=lambda kv: -kv[1])],
-            'top': [{'function': f'{os.path.basename(fn)}:{line}({name})', 'calls': int(v[1]),
-                     'tottime_s': float(v[2]), 'share': float(v[2] / total)}
-                    for (fn, line, name), v in rows]}
+    return dict({'total_s': float(total)}, **_summary(st.stats, total, n))
 
 
 def process_profile(path, messages):
@@ -87,23 +99,25 @@ def process_profile(path, messages):
 
     Own time of the wait-set ``wait`` (the executor blocking for the next message) is idle
     time, not cost; everything else is busy.
+
+    Parameters
+    ----------
+    path : str
+        The process's cProfile dump.
+    messages : int
+        Odometry messages the process was sent.
+
+    Returns
+    -------
+    dict
+        ``busy_s``, ``idle_s``, ``busy_us_per_message``, ``by_area`` and the six busiest
+        functions (``top``), their shares of the busy time.
+
     """
     st = pstats.Stats(path)
-    idle = busy = 0.0
-    areas = {}
-    for (fn, _, name), v in st.stats.items():
-        if _is_wait(fn, name):
-            idle += v[2]
-            continue
-        busy += v[2]
-        a = _area(fn, name)
-        areas[a] = areas.get(a, 0.0) + v[2]
-    rows = sorted(((k, v) for k, v in st.stats.items() if not _is_wait(k[0], k[2])),
-                  key=lambda kv: kv[1][2], reverse=True)[:6]
-    return {'busy_s': busy, 'idle_s': idle,
-            'busy_us_per_message': busy / messages * 1e6 if messages else None,
-            'by_area': [{'area': a, 'tottime_s': float(t), 'share': float(t / (busy or 1.0))}
-                        for a, t in sorted(areas.items(), key=lambda kv: -kv[1])],
-            'top': [{'function': f'{os.path.basename(fn)}:{line}({name})', 'calls': int(v[1]),
-                     'tottime_s': float(v[2]), 'share': float(v[2] / (busy or 1.0))}
-                    for (fn, line, name), v in rows]}
+    busy = {k: v for k, v in st.stats.items() if not _is_wait(k[0], k[2])}
+    idle = sum((v[2] for k, v in st.stats.items() if k not in busy), 0.0)
+    total = sum((v[2] for v in busy.values()), 0.0)
+    return dict({'busy_s': total, 'idle_s': idle,
+                 'busy_us_per_message': total / messages * 1e6 if messages else None},
+                **_summary(busy, total or 1.0, 6))
