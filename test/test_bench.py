@@ -13,21 +13,29 @@
 # limitations under the License.
 
 """
-Tests of ``kobuki_mrac bench`` (kobuki_mrac.bench): the parts that need no ROS.
+Tests of ``kobuki_mrac bench`` (the package kobuki_mrac.bench): the parts that need no ROS.
 
 A small run (tracking on one scenario, a 3-run Monte-Carlo, 200 timed steps) through the CLI;
 the JSON structure, finite numbers and the files written. No timing assertions: the timings
 are only checked to be finite and positive.
 """
 
+import cProfile
 import json
 import math
 import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 
-from kobuki_mrac import bench, cli
+from kobuki_mrac import cli
+from kobuki_mrac.bench.montecarlo import (draw_montecarlo, draw_montecarlo_physical,
+                                          MC_CONTROLLERS)
+from kobuki_mrac.bench.profiling import process_profile
+from kobuki_mrac.bench.simulation import CONTROLLERS
+from kobuki_mrac.bench.targets import evaluate_targets, TARGETS
 
 
 def _finite(x):
@@ -85,7 +93,7 @@ def test_tracking_structure(small_run):
     assert set(rows) == {'wheels', 'theta'}
     for row in rows.values():
         assert row['scenario'] == 'kobuki-eight'
-        assert set(row['controllers']) == set(bench.CONTROLLERS)
+        assert set(row['controllers']) == set(CONTROLLERS)
         for m in row['controllers'].values():
             for key in ('rms', 'max', 'rms_true', 'max_true', 'rms_drift', 'iae', 'tv_v',
                         'tv_w'):
@@ -105,7 +113,7 @@ def test_montecarlo_structure(small_run):
     for key, kind in (('montecarlo_wheels', 'wheels'), ('montecarlo', 'theta')):
         mc = res[key]
         assert mc['kind'] == kind and mc['runs'] == 3 and len(mc['draws']) == 3
-        assert set(mc['controllers']) == set(bench.MC_CONTROLLERS)
+        assert set(mc['controllers']) == set(MC_CONTROLLERS)
         for s in mc['controllers'].values():
             assert len(s['rms']) == 3
             assert 0 <= s['failures'] <= 3
@@ -158,9 +166,9 @@ def test_targets_listed(small_run):
 
 def test_draws_are_seeded_and_in_range():
     """The theta draws are seeded and inside their stated ranges."""
-    a = bench.draw_montecarlo(50, seed=7)
-    assert a == bench.draw_montecarlo(50, seed=7)
-    assert a != bench.draw_montecarlo(50, seed=8)
+    a = draw_montecarlo(50, seed=7)
+    assert a == draw_montecarlo(50, seed=7)
+    assert a != draw_montecarlo(50, seed=8)
     nom = np.array([0.25, 0.25, 0.0, 1.0, 0.0, 1.0])
     for true, est in a:
         true, est = np.array(true), np.array(est)
@@ -173,9 +181,9 @@ def test_draws_are_seeded_and_in_range():
 
 def test_physical_draws_are_seeded_and_in_range():
     """The physical draws are seeded and inside the ranges the issue names."""
-    a = bench.draw_montecarlo_physical(40, seed=3)
-    assert a == bench.draw_montecarlo_physical(40, seed=3)
-    assert a != bench.draw_montecarlo_physical(40, seed=4)
+    a = draw_montecarlo_physical(40, seed=3)
+    assert a == draw_montecarlo_physical(40, seed=3)
+    assert a != draw_montecarlo_physical(40, seed=4)
     for d in a:
         assert 2.5 <= d['total_mass'] <= 10.0
         assert abs(d['top_mass'] + d['payload'] + 2.35 - d['total_mass']) < 1e-9 or \
@@ -213,7 +221,7 @@ def test_evaluate_targets_pass_and_miss():
            'speed': {'lockstep': {'available': False, 'reason': 'not available (test)'},
                      'offline': {'wheels': {'real_time_factor': 150.0},
                                  'theta': {'real_time_factor': 600.0}}}}
-    t = {x['target']: x for x in bench.evaluate_targets(res)}
+    t = {x['target']: x for x in evaluate_targets(res)}
     beat = t['MRAC odometry RMS [mm] <= every baseline on kobuki-payload (wheels plant)']
     assert beat['status'] == 'MISS' and 'martins' in beat['note']  # mrac_dfl is no baseline
     tv = t['MRAC command variation / kinematic-only on kobuki-payload (wheels plant)']
@@ -233,6 +241,57 @@ def test_evaluate_targets_pass_and_miss():
     assert t['offline simulator real-time factor (theta plant)']['status'] == 'PASS'
     assert t['lockstep chain real-time factor']['status'] == 'n/a'
     row['controllers']['martins'] = _ctl(1.2e-3)  # a tie within rounding is no miss
-    t = {x['target']: x for x in bench.evaluate_targets(res)}
+    t = {x['target']: x for x in evaluate_targets(res)}
     assert t['MRAC odometry RMS [mm] <= every baseline on kobuki-payload (wheels plant)'][
         'status'] == 'PASS'
+
+
+def test_goals_come_from_the_targets_table(monkeypatch):
+    """Each goal is read from the one table keyed by id: moving a goal moves its verdict."""
+    row = {'scenario': 'kobuki-payload', 'plant': 'wheels', 'window': [20, 60],
+           'floor': {'rms_true': 1e-3},
+           'controllers': {'kinematic': _ctl(4e-2, (0.2, 1.0)), 'fixed': _ctl(2e-3),
+                           'mrac': _ctl(1.2e-3, (0.5, 3.5))}}
+    res = {'tracking': [row], 'compute': {'steps': 20000, 'mrac': {'median_us': 20.0}}}
+
+    def status():
+        return {x['target']: (x['status'], x['goal']) for x in evaluate_targets(res)}
+    tv = 'MRAC command variation / kinematic-only on kobuki-payload (wheels plant)'
+    step = 'core step (kinematic + MRAC + RLS) median [us]'
+    assert status()[tv] == ('MISS', '<= 3 (v and w)')
+    assert status()[step] == ('PASS', '<= 100')
+    monkeypatch.setitem(TARGETS, 'tv_ratio', 4.0)
+    monkeypatch.setitem(TARGETS, 'step_median_us', 10.0)
+    assert status()[tv] == ('PASS', '<= 4 (v and w)')
+    assert status()[step] == ('MISS', '<= 10')
+
+
+def test_process_profile_summary(tmp_path):
+    """A process's profile is summarized: busy time, its areas and top functions, shares."""
+    prof = cProfile.Profile()
+    prof.enable()
+    sorted(math.sqrt(i) for i in range(20000))
+    prof.disable()
+    path = str(tmp_path / 'p.prof')
+    prof.dump_stats(path)
+    s = process_profile(path, 100)
+    assert s['busy_s'] > 0.0 and s['idle_s'] == 0.0  # nothing waited on a wait set
+    assert s['busy_us_per_message'] == pytest.approx(s['busy_s'] / 100 * 1e6)
+    assert 0 < len(s['top']) <= 6
+    assert sum(a['share'] for a in s['by_area']) == pytest.approx(1.0)
+    assert process_profile(path, 0)['busy_us_per_message'] is None
+
+
+def _module_main(*args):
+    return subprocess.run([sys.executable, '-m', 'kobuki_mrac.bench', *args],
+                          capture_output=True, text=True, timeout=120)
+
+
+def test_module_entry_points():
+    """``python -m kobuki_mrac.bench``: the bench's options, and the relay entry's usage."""
+    r = _module_main('--help')
+    assert r.returncode == 0 and 'usage: kobuki_mrac bench' in r.stdout
+    assert '--sections' in r.stdout
+    r = _module_main('--relay', 'nonsense')
+    assert r.returncode == 2
+    assert 'usage: python -m kobuki_mrac.bench --relay odom|command' in r.stderr
