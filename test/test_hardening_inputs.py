@@ -15,7 +15,7 @@
 """
 Hardening, item 1: bad inputs are rejected, counted, warned, reported and never reach cmd_vel.
 
-The checks themselves (:mod:`kobuki_mrac.nodes.guard`) are pure Python and tested first. The
+The checks themselves (:mod:`kobuki_mrac.app.guard`) are pure Python and tested first. The
 node tests drive one node under ``use_sim_time`` from a harness that publishes ``/clock`` and the
 inputs, waiting after each message until the node has taken it (its counters), so what is
 asserted depends on the messages only. The wall-clock limits in ``_spin_until`` only stop a hung
@@ -27,7 +27,7 @@ import math
 import pytest
 from test_nodes_ros import ctx  # noqa: F401 (the fixture: an rclpy context of its own)
 
-from kobuki_mrac.nodes import guard
+from kobuki_mrac.app import guard
 
 PERIOD = 20_000_000  # ns
 

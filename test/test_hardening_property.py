@@ -16,7 +16,7 @@
 Hardening, item 1: properties of the core's public functions (hypothesis, derandomized).
 
 Two input domains. *Plausible* values are what the nodes let through their input checks
-(:mod:`kobuki_mrac.nodes.guard` defaults: ``|x|, |y| <= 1e4`` m, ``|v| <= 10`` m/s, ``|w| <= 20``
+(:mod:`kobuki_mrac.app.guard` defaults: ``|x|, |y| <= 1e4`` m, ``|v| <= 10`` m/s, ``|w| <= 20``
 rad/s): there every output is finite, every command inside the limits and every estimate
 inside its projection set. *Any* float (nan, inf, 1e308) is what a broken publisher sends:
 there the last line of defence must still hold (a command is finite and inside the limits, or

@@ -246,7 +246,8 @@ def test_odometry_rate_other_than_the_control_period_is_reported(ctx):  # noqa: 
             while time.monotonic() < t_end:
                 ex.spin_once(timeout_sec=0.002)
         for node in (kin, comp):
-            assert node._rate.disagrees and node._rate_warned, node.get_name()
+            check = node.loop.rate_check
+            assert check.rate.disagrees and check.warned, node.get_name()
         _spin_until(ex, lambda: {s.name.split(':')[0] for s in diags} >= {
             'kinematic_controller', 'mrac_compensator'})
         assert all(s.level == DiagnosticStatus.WARN for s in diags)

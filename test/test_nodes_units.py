@@ -23,8 +23,8 @@ import math
 
 import pytest
 
+from kobuki_mrac.app import sync
 from kobuki_mrac.core.trajectory import Lemniscate
-from kobuki_mrac.nodes import sync
 
 
 def _grid(traj, n, period_ns=20_000_000):
@@ -178,7 +178,7 @@ def test_node_defaults_are_safe_on_a_turtlebot2():
 
 
 def test_rate_check_says_when_odometry_disagrees_with_the_period():
-    from kobuki_mrac.nodes.sync import RateCheck
+    from kobuki_mrac.app.sync import RateCheck
     rc = RateCheck(20_000_000, window=25)
     for k in range(25):
         rc.add(k * 20_000_000)

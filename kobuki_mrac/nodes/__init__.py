@@ -23,7 +23,8 @@ rclpy nodes of kobuki_mrac: thin ROS 2 wrappers over :mod:`kobuki_mrac.core`.
 - :mod:`.chain`: the four nodes and a trace recorder in one process.
 
 Shared pieces: :mod:`.qos` (QoS by role), :mod:`.params` (parameter declaration and
-validation), :mod:`.convert` (message <-> core conversions), :mod:`.sync` (stamp matching),
-:mod:`.guard` (input checks: values, frames, stamps, jumps), :mod:`.runner` (``main()``,
-counters, counted throttled logging).
+validation), :mod:`.convert` (message <-> core conversions), :mod:`.runner` (``main()``,
+counted throttled logging). The decisions the nodes take (stamp matching, input checks,
+watchdogs, the trajectory clock, the fake base's reports) are in the ROS-free
+:mod:`kobuki_mrac.app`; the nodes declare parameters, convert messages and publish.
 """

@@ -35,10 +35,10 @@ in the process is matched with every subscription of its topic (no message is lo
 discovery; the reference topic is transient local besides). With ``start_delay = 0`` (the
 default here) the trace has the rows of ``simulate(get_scenario(name), SimConfig(...))``.
 
-The recorder builds the columns of :data:`kobuki_mrac.core.sim.TRACE_COLUMNS` from the topics:
-true state from ``fake_kobuki/ground_truth``, the ``*_odom`` columns from ``odom``, the reference
-the controller used (same :class:`.sync.ReferenceBuffer` lookup), ``u_c`` and ``e1..e3`` from
-``kinematic/*``, ``v_m, w_m`` from ``mrac/reference_model`` and, paired with it by order,
+The recorder builds the columns of :data:`kobuki_mrac.core.sim.TRACE_COLUMNS` from the topics: true
+state from ``fake_kobuki/ground_truth``, the ``*_odom`` columns from ``odom``, the reference the
+controller used (same :class:`kobuki_mrac.app.sync.ReferenceBuffer` lookup), ``u_c`` and ``e1..e3``
+from ``kinematic/*``, ``v_m, w_m`` from ``mrac/reference_model`` and, paired with it by order,
 ``theta_hat``, ``theta_c``, ``saturated``, ``adapting`` from ``mrac/*``; the command from
 ``cmd_vel`` (by stamp with ``stamped``, else by order). One row per odometry stamp with every
 column present; ``t`` counts from the first odometry stamp (``k * dt`` on the grid).
@@ -56,9 +56,9 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
 
+from kobuki_mrac.app import sync
 from kobuki_mrac.core.scenarios import get_scenario
 from kobuki_mrac.core.sim import Trace, TRACE_COLUMNS
-from kobuki_mrac.nodes import sync
 from kobuki_mrac.nodes.convert import odometry_sample, stamp_to_ns, twist_values
 from kobuki_mrac.nodes.fake_kobuki import FakeKobuki
 from kobuki_mrac.nodes.kinematic_controller import KinematicControllerNode

@@ -31,6 +31,8 @@ from nav_msgs.msg import Odometry, Path
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+from kobuki_mrac.app.guard import OdomFields
+from kobuki_mrac.app.sync import ns_to_sec, sec_to_ns
 from kobuki_mrac.core import angles
 
 __all__ = ['OdomSample', 'yaw_to_quaternion', 'quaternion_to_yaw', 'stamp_to_ns', 'ns_to_stamp',
@@ -120,16 +122,6 @@ def ns_to_stamp(ns):
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
-def ns_to_sec(ns):
-    """Return integer nanoseconds as float seconds."""
-    return ns * 1e-9
-
-
-def sec_to_ns(sec):
-    """Return float seconds as integer nanoseconds (rounded)."""
-    return int(round(sec * 1e9))
-
-
 def _covariance(diag):
     cov = [0.0] * 36
     for i, d in enumerate(diag):
@@ -173,21 +165,6 @@ def odometry_message(stamp_ns, frame_id, child_frame_id, x, y, yaw, v, w,
     if twist_covariance is not None:
         msg.twist.covariance = _covariance(twist_covariance)
     return msg
-
-
-class OdomFields(NamedTuple):
-    """Everything the input checks (:mod:`.guard`) look at in an ``Odometry`` message."""
-
-    valid_stamp: bool
-    stamp_ns: int
-    frame_id: str
-    child_frame_id: str
-    x: float
-    y: float
-    yaw: float
-    v: float
-    w: float
-    quat: tuple
 
 
 def odometry_fields(msg):

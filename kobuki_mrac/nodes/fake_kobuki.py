@@ -67,6 +67,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
+from kobuki_mrac.app.telemetry import Counters
 from kobuki_mrac.core.base import KobukiBase
 from kobuki_mrac.core.wheels import WheelBase
 from kobuki_mrac.nodes import params
@@ -75,7 +76,7 @@ from kobuki_mrac.nodes.convert import (all_finite, diagnostic_array, joint_state
                                        ns_to_sec, ns_to_stamp, ODOM_POSE_COVARIANCE,
                                        odometry_message, sec_to_ns, stamp_to_ns, twist_values,
                                        UNUSED_COVARIANCE)
-from kobuki_mrac.nodes.runner import Counters, run
+from kobuki_mrac.nodes.runner import run
 
 __all__ = ['FakeKobuki', 'main', 'make_base', 'MAX_COMMAND', 'LOCKSTEP_START']
 

@@ -52,6 +52,9 @@ from typing import NamedTuple
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 
+from kobuki_mrac.app.compensator_loop import MracConfig, THETA_C_NAMES, THETA_NAMES
+from kobuki_mrac.app.guard import GuardConfig
+from kobuki_mrac.app.kinematic_loop import KinematicConfig
 from kobuki_mrac.app.supervisor import SupervisorParams
 from kobuki_mrac.core.base import BaseEffects, StepDisturbance, ThetaChange
 from kobuki_mrac.core.dfl import DflGains, VELOCITY_SOURCES
@@ -62,7 +65,6 @@ from kobuki_mrac.core.rls import RlsGains
 from kobuki_mrac.core.sim import PLANTS
 from kobuki_mrac.core.trajectory import make_trajectory, TRAJECTORY_TYPES
 from kobuki_mrac.core.wheels import FLOORS, PID_PRESETS, WheelPlant
-from kobuki_mrac.nodes.guard import GuardConfig
 from kobuki_mrac.presets import (build_wheel_plant, DRIVER_COMMAND_TIMEOUT, effects_parameters,
                                  gains_from_parameters, limits_parameters, shape_fields,
                                  wheel_plant_parameters)
@@ -75,8 +77,6 @@ __all__ = ['Spec', 'ParameterSet', 'KINEMATIC_KINDS', 'DEFAULT_PERIOD', 'DEFAULT
            'build_guard', 'STAMPED_SPEC_NAME']
 
 KINEMATIC_KINDS = ('tangent', 'dfl')
-THETA_NAMES = tuple(f'theta{i}' for i in range(1, 7))
-THETA_C_NAMES = ('m1', 'm2', 'm3', 'm4', 'l1', 'l2', 'l3', 'l4')
 #: the Kobuki reports and executes at 50 Hz [s]
 DEFAULT_PERIOD = 0.02
 #: the trajectory type of a node started without parameters (its shape: the class defaults,
@@ -467,19 +467,6 @@ def build_trajectory(values):
 # --------------------------------------------------------------------------- kinematic
 
 
-class KinematicConfig(NamedTuple):
-    """What the kinematic controller node runs."""
-
-    kind: str
-    gains: KinematicGains
-    dfl_gains: DflGains
-    velocity_source: str
-    limits: KobukiLimits
-    dt: float
-    reference_timeout: float
-    guard: GuardConfig
-
-
 def kinematic_specs():
     """
     Return the parameters of ``kinematic_controller``.
@@ -596,21 +583,6 @@ _SUPERVISOR_DOC = {
     'warmup': ('Clear evidence needed before the adaptive law engages at start [s] (the '
                'pass-through until then); 0: start adaptive.', (0.0, 600.0)),
 }
-
-
-class MracConfig(NamedTuple):
-    """What the compensator node runs."""
-
-    mode: str
-    theta0: Theta
-    gains: MracGains
-    rls: RlsGains
-    limits: KobukiLimits
-    dt: float
-    input_timeout: float
-    guard: GuardConfig
-    suspect_hold: float
-    supervisor: SupervisorParams
 
 
 def _stamped_spec(what):

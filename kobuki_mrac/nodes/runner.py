@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-The ``main()`` of every node executable (rclpy 7.1.x pattern) and helpers the nodes share.
+The ``main()`` of every node executable (rclpy 7.1.x pattern) and the nodes' logging.
 
 rclpy's own SIGINT/SIGTERM handlers shut the context down *before* ``spin`` returns, so a node
 could no longer publish anything in its ``finally`` block. The compensator must send a zero
@@ -30,11 +30,18 @@ a time, since a Python handler only runs between two waits (a node on ``use_sim_
 import signal
 import sys
 
+from diagnostic_msgs.msg import DiagnosticStatus
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
-__all__ = ['run', 'make_executor', 'Counters', 'Throttle']
+from kobuki_mrac.app import telemetry
+
+__all__ = ['run', 'make_executor', 'Throttle', 'write_log', 'DIAGNOSTIC_LEVELS']
+
+#: the application layer's diagnostics levels as DiagnosticStatus levels
+DIAGNOSTIC_LEVELS = {telemetry.OK: DiagnosticStatus.OK, telemetry.WARN: DiagnosticStatus.WARN,
+                     telemetry.ERROR: DiagnosticStatus.ERROR}
 
 #: longest time the executable waits without returning to Python [s]
 _WAKE_UP = 0.2
@@ -128,15 +135,6 @@ def run(node_class, args=None):
     return status
 
 
-class Counters(dict):
-    """Named event counters (reported in the diagnostics)."""
-
-    def bump(self, name, n=1):
-        """Add ``n`` to a counter and return its new value."""
-        self[name] = self.get(name, 0) + n
-        return self[name]
-
-
 class Throttle:
     """
     Throttled log messages per key, counted, on the node's clock.
@@ -186,3 +184,27 @@ class Throttle:
         self._counters.bump('log_errors')
         self._node.get_logger().error(message)
         return True
+
+
+def write_log(node, throttle, line):
+    """
+    Log one :class:`kobuki_mrac.app.telemetry.Log` line of the application layer.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        Its logger is used for the lines without a throttle key.
+    throttle : Throttle
+        The node's throttled, counted logging (the lines with a key).
+    line : kobuki_mrac.app.telemetry.Log
+        The line.
+
+    """
+    if line.key is not None:
+        (throttle.error if line.level == telemetry.ERROR else throttle.warn)(line.key, line.text)
+    elif line.level == telemetry.INFO:
+        node.get_logger().info(line.text)
+    elif line.level == telemetry.ERROR:
+        node.get_logger().error(line.text)
+    else:
+        node.get_logger().warning(line.text)

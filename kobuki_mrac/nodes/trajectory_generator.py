@@ -47,12 +47,13 @@ from nav_msgs.msg import Odometry, Path
 from rclpy.node import Node
 from std_srvs.srv import SetBool, Trigger
 
+from kobuki_mrac.app.telemetry import Counters
 from kobuki_mrac.core.trajectory import RefSample
 from kobuki_mrac.nodes import params
 from kobuki_mrac.nodes import qos
 from kobuki_mrac.nodes.convert import (diagnostic_array, ns_to_sec, path_message,
                                        reference_message, sec_to_ns)
-from kobuki_mrac.nodes.runner import Counters, run
+from kobuki_mrac.nodes.runner import run
 
 __all__ = ['TrajectoryGenerator', 'Timeline', 'main']
 

@@ -37,7 +37,7 @@ The checks, in order (the first failing one is the reason, a counter name):
   else the jumped sample was a glitch and stays rejected.
 
 ROS-free (pure Python) so it is tested without a middleware; the nodes turn messages into the
-plain values checked here (:func:`kobuki_mrac.nodes.convert.odometry_fields`).
+plain values checked here (``kobuki_mrac.nodes.convert.odometry_fields``).
 """
 
 from dataclasses import dataclass, fields
@@ -46,7 +46,7 @@ from typing import NamedTuple
 
 from kobuki_mrac.core.model import wrap_angle
 
-__all__ = ['GuardConfig', 'Verdict', 'StampGate', 'OdomGuard', 'ReferenceGuard',
+__all__ = ['GuardConfig', 'OdomFields', 'Verdict', 'StampGate', 'OdomGuard', 'ReferenceGuard',
            'CommandGuard', 'REASONS', 'SUSPECT_REASONS', 'JUMP_MAX_GAP', 'BAD_STAMP',
            'WRONG_FRAME', 'NON_FINITE', 'OUT_OF_RANGE', 'BAD_ORIENTATION', 'DUPLICATE',
            'OUT_OF_ORDER', 'FUTURE', 'JUMP', 'stamp_valid']
@@ -70,6 +70,21 @@ SUSPECT_REASONS = (NON_FINITE, OUT_OF_RANGE, BAD_ORIENTATION, JUMP)
 JUMP_MAX_GAP = 1.0
 #: tolerance on the quaternion norm
 _NORM_TOL = 0.01
+
+
+class OdomFields(NamedTuple):
+    """Everything the input checks look at in an ``Odometry`` message (or a reference sample)."""
+
+    valid_stamp: bool
+    stamp_ns: int
+    frame_id: str
+    child_frame_id: str
+    x: float
+    y: float
+    yaw: float
+    v: float
+    w: float
+    quat: tuple
 
 
 def stamp_valid(sec, nanosec):

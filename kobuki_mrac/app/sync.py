@@ -35,7 +35,7 @@ from kobuki_mrac.core.model import wrap_angle
 from kobuki_mrac.core.trajectory import RefSample
 
 __all__ = ['StampedBuffer', 'ReferenceBuffer', 'RateCheck', 'EXACT', 'INTERPOLATED', 'WAIT',
-           'STALE', 'EMPTY', 'BEFORE']
+           'STALE', 'EMPTY', 'BEFORE', 'ns_to_sec', 'sec_to_ns']
 
 EXACT = 'exact'
 INTERPOLATED = 'interpolated'
@@ -43,6 +43,16 @@ WAIT = 'wait'
 STALE = 'stale'
 EMPTY = 'empty'
 BEFORE = 'before'
+
+
+def ns_to_sec(ns):
+    """Return integer nanoseconds as float seconds."""
+    return ns * 1e-9
+
+
+def sec_to_ns(sec):
+    """Return float seconds as integer nanoseconds (rounded)."""
+    return int(round(sec * 1e9))
 
 
 class RateCheck:
