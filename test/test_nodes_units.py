@@ -104,9 +104,8 @@ def test_stamps_and_labelled_arrays():
         labelled_array('x', ['a'], [1.0, 2.0])
 
 
-@pytest.mark.ros
 def test_timeline_pause_resume_is_continuous():
-    from kobuki_mrac.nodes.trajectory_generator import Timeline
+    from kobuki_mrac.app.schedule import Timeline
     period = 20_000_000
     tl = Timeline(0, -1.0, True, period)
     assert tl.tau(50 * period) == -1.0 + 50 * 0.02

@@ -39,14 +39,7 @@ __all__ = ['OdomSample', 'yaw_to_quaternion', 'quaternion_to_yaw', 'stamp_to_ns'
            'ns_to_sec', 'sec_to_ns', 'odometry_message', 'odometry_sample', 'reference_message',
            'twist_message', 'twist_stamped_message', 'twist_values', 'labelled_array',
            'array_labels', 'vector3_stamped', 'path_message', 'joint_state_message',
-           'all_finite', 'diagnostic_array', 'odometry_fields', 'OdomFields',
-           'ODOM_POSE_COVARIANCE', 'UNUSED_COVARIANCE']
-
-#: covariance of the dimensions a planar base does not measure (z, roll, pitch), as kobuki_node
-UNUSED_COVARIANCE = 1e10
-
-#: kobuki_node's pose covariance diagonal [x, y, z, roll, pitch, yaw] (yaw from the gyro)
-ODOM_POSE_COVARIANCE = (0.1, 0.1, UNUSED_COVARIANCE, UNUSED_COVARIANCE, UNUSED_COVARIANCE, 0.05)
+           'all_finite', 'diagnostic_array', 'odometry_fields', 'OdomFields']
 
 
 class OdomSample(NamedTuple):

@@ -56,7 +56,6 @@ before its first odometry, for the same reason.
 The plant is built in one place, :func:`make_base`.
 """
 
-import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -67,15 +66,17 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
+from kobuki_mrac.app import schedule
+from kobuki_mrac.app.fake_base import odometry_covariances, wheel_joints
+from kobuki_mrac.app.schedule import StampGrid
 from kobuki_mrac.app.telemetry import Counters
 from kobuki_mrac.core.base import KobukiBase
 from kobuki_mrac.core.wheels import WheelBase
 from kobuki_mrac.nodes import params
 from kobuki_mrac.nodes import qos
 from kobuki_mrac.nodes.convert import (all_finite, diagnostic_array, joint_state_message,
-                                       ns_to_sec, ns_to_stamp, ODOM_POSE_COVARIANCE,
-                                       odometry_message, sec_to_ns, stamp_to_ns, twist_values,
-                                       UNUSED_COVARIANCE)
+                                       ns_to_sec, ns_to_stamp, odometry_message, sec_to_ns,
+                                       stamp_to_ns, twist_values)
 from kobuki_mrac.nodes.runner import run
 
 __all__ = ['FakeKobuki', 'main', 'make_base', 'MAX_COMMAND', 'LOCKSTEP_START']
@@ -84,8 +85,6 @@ __all__ = ['FakeKobuki', 'main', 'make_base', 'MAX_COMMAND', 'LOCKSTEP_START']
 #: protocol ends at 32.767 m/s)
 MAX_COMMAND = 1000.0
 _THROTTLE = 2.0
-#: a ROS clock jump larger than this re-anchors the free-running grid [ns]
-_JUMP_NS = 1_000_000_000
 #: wall-clock period of the lockstep supervisor timer [s]
 _LOCKSTEP_POLL = 0.005
 #: polls the chain must stay connected before an autostart (0.1 s)
@@ -171,14 +170,15 @@ class FakeKobuki(Node):
         self._wall_stop = None
         if self.lockstep:
             self._clock_pub = qos.publisher(self, ClockMsg, '/clock', qos.CLOCK)
-            self._t0_ns = LOCKSTEP_START
+            self._grid = StampGrid(self._period_ns, LOCKSTEP_START)
             self.create_timer(_LOCKSTEP_POLL, self._on_lockstep_poll,
                               clock=Clock(clock_type=ClockType.STEADY_TIME))
             self.create_timer(1.0, self._publish_diagnostics,
                               clock=Clock(clock_type=ClockType.STEADY_TIME))
         else:
-            self._t0_ns = self.get_clock().now().nanoseconds or None  # 0: clock not set yet
-            if self._t0_ns is not None:
+            self._grid = StampGrid(self._period_ns)
+            if self._grid.catch_up(self.k, self.get_clock().now().nanoseconds)[0] == \
+                    schedule.FIRST:  # not WAIT: the clock is set
                 self._publish_step()
             self.create_timer(cfg.dt, self._on_tick)
             self.create_timer(1.0, self._publish_diagnostics)
@@ -202,7 +202,7 @@ class FakeKobuki(Node):
     @property
     def stamp_ns(self):
         """Return the stamp of the current step [ns]."""
-        return (self._t0_ns or 0) + self.k * self._period_ns
+        return self._grid.stamp(self.k)
 
     @property
     def sim_time(self):
@@ -215,14 +215,7 @@ class FakeKobuki(Node):
             self._clock_pub.publish(ClockMsg(clock=ns_to_stamp(stamp)))
         m = self.base.measure()
         gt = self.base.ground_truth
-        cfg = self.config
-        e = cfg.effects
-        yaw_var = 0.05 if e.gyro else 0.2
-        pose_cov = ODOM_POSE_COVARIANCE[:5] + (yaw_var,)
-        nv, nw = e.velocity_noise
-        w_noise = (e.gyro_noise if e.gyro else 0.0) ** 2 + nw ** 2
-        twist_cov = (nv ** 2 + 1e-4, 1e-4, UNUSED_COVARIANCE, UNUSED_COVARIANCE,
-                     UNUSED_COVARIANCE, w_noise + 1e-4)
+        pose_cov, twist_cov = odometry_covariances(self.config.effects)
         odom_f, base_f = self._frames
         self._odom_pub.publish(odometry_message(stamp, odom_f, base_f, m.x, m.y, m.yaw, m.v,
                                                 m.w, pose_cov, twist_cov))
@@ -232,14 +225,9 @@ class FakeKobuki(Node):
         self.counters.bump('steps')
 
     def _joint_state(self, stamp, v, w):
-        g = self.base.geometry
-        r, hb = g.wheel_radius, 0.5 * g.wheel_separation
-        left, right = self.base.wheel_travel  # [m]
-        if self.config.effects.encoders:
-            mpt = g.metres_per_tick
-            right, left = math.floor(right / mpt) * mpt, math.floor(left / mpt) * mpt
-        return joint_state_message(stamp, self._joints, (left / r, right / r),
-                                   ((v - hb * w) / r, (v + hb * w) / r))
+        positions, velocities = wheel_joints(self.base.geometry, self.base.wheel_travel, v, w,
+                                             self.config.effects.encoders)
+        return joint_state_message(stamp, self._joints, positions, velocities)
 
     def _step(self):
         self.base.step(self.dt)
@@ -247,19 +235,15 @@ class FakeKobuki(Node):
 
     def _on_tick(self):
         now = self.get_clock().now().nanoseconds
-        if self._t0_ns is None:
-            if now == 0:
-                return  # use_sim_time and no /clock yet: no stamp to give the odometry
-            self._t0_ns = now
+        outcome, target = self._grid.catch_up(self.k, now)
+        if outcome == schedule.FIRST:
             self._publish_step()
             return
-        target = (now - self._t0_ns) // self._period_ns
-        if target < self.k - 1 or target - self.k > _JUMP_NS // self._period_ns:
+        if outcome == schedule.JUMPED:
             self.get_logger().info(f'clock jumped to {ns_to_sec(now):.3f} s: grid re-anchored')
             self.counters.bump('clock_jumps')
-            self._t0_ns = now - self.k * self._period_ns
             return
-        if target <= self.k:
+        if outcome != schedule.STEP:
             return
         if target - self.k > 1:
             self.counters.bump('late_ticks')
@@ -354,9 +338,9 @@ class FakeKobuki(Node):
                 self.counters.bump('commands_unexpected')
             return
         now = self.get_clock().now().nanoseconds
-        if self._t0_ns is None:
+        if not self._grid.anchored:
             return  # not started: the clock is not set
-        self.base.command(max(ns_to_sec(now - self._t0_ns), self.base.t), v, w)
+        self.base.command(max(ns_to_sec(now - self._grid.origin_ns), self.base.t), v, w)
 
     # ------------------------------------------------------------------ diagnostics
 
