@@ -15,6 +15,9 @@
 """
 Hardening, item 2: stale inputs stop the base with explicit zeros at the control rate.
 
+The watchdog's decisions are tested without rclpy in ``test_app_loops``; these tests show the
+node's timers and topics carry them out.
+
 Under ``use_sim_time`` with a harness that steps ``/clock`` by one control period and lets the
 node run every timer that became due before the next step, the watchdog's timing is a function
 of simulated time only: what is asserted (when the first zero goes out, one zero per period,
@@ -109,7 +112,7 @@ class _CompensatorHarness:
         self.ex.shutdown()
 
 
-@pytest.mark.parametrize('missing', ['u_c', 'odom'])
+@pytest.mark.parametrize('missing', ['odom'])  # both inputs: test_app_loops, without rclpy
 def test_compensator_publishes_zero_at_the_control_rate_while_stale(ctx, missing):  # noqa: F811
     h = _CompensatorHarness(ctx)
     comp = h.comp

@@ -13,21 +13,32 @@
 # limitations under the License.
 
 """
-The import graph of kobuki_mrac: no circle, and nothing but the console entry imports the CLI.
+The import graph of kobuki_mrac: no circle, layers that point down, nothing imports the CLI.
 
 Every import of a kobuki_mrac module counts, also one inside a function and one named by a
 string (``importlib.import_module('kobuki_mrac.x')`` or a ``'kobuki_mrac.x'`` literal, as the
-CLI's table of delegated subcommands has).
+CLI's table of delegated subcommands has). The layers: ``core`` <- ``app`` <- ``nodes`` and the
+tools <- ``cli``; ``app`` imports no ROS (the standard library, numpy, scipy, core and app
+only), ``nodes`` import no tools.
 """
 
 import ast
+import json
+import os
 from pathlib import Path
+import subprocess
+import sys
 
 PKG = Path(__file__).resolve().parents[1] / 'kobuki_mrac'
 CLI = 'kobuki_mrac.cli'
 
 #: modules allowed to import the CLI: none (the console entry point is the only importer)
 CLI_ALLOWLIST = set()
+APP = 'kobuki_mrac.app'
+NODES = 'kobuki_mrac.nodes'
+#: the tools: bag I/O and identification, replay, gain tuning, bench, bringup, calibration, plots
+TOOLS = ('kobuki_mrac.bag', 'kobuki_mrac.tools', 'kobuki_mrac.bench', 'kobuki_mrac.bringup',
+         'kobuki_mrac.calibrate', 'kobuki_mrac.plots')
 
 
 def _modules():
@@ -116,3 +127,59 @@ def test_the_checks_see_a_circle_and_a_cli_import():
     assert 'kobuki_mrac.bag.tune' in graph[CLI]  # a string in the table of subcommands
     assert 'kobuki_mrac.tools.results' in graph['kobuki_mrac.bringup']  # inside a function
     assert _cycles({'a': {'b'}, 'b': {'c'}, 'c': {'a'}}) == [['a', 'b', 'c', 'a']]
+
+
+def _in(name, *packages):
+    return any(name == p or name.startswith(p + '.') for p in packages)
+
+
+def test_app_imports_only_core_and_app():
+    graph = import_graph()
+    app = [n for n in graph if _in(n, APP)]
+    assert 'kobuki_mrac.app.compensator_loop' in app and 'kobuki_mrac.app.guard' in app
+    bad = {n: sorted(m for m in graph[n] if not _in(m, 'kobuki_mrac.core', APP)) for n in app}
+    assert {n: b for n, b in bad.items() if b} == {}
+
+
+def _third_party(path):
+    """Return the top-level names of the non-kobuki_mrac modules a file imports."""
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            out.update(a.name.split('.')[0] for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0:
+            out.add(node.module.split('.')[0])
+    return out - {'kobuki_mrac'}
+
+
+def test_app_sources_import_no_ros():
+    allowed = set(sys.stdlib_module_names) | {'numpy', 'scipy'}
+    bad = {str(p.relative_to(PKG)): sorted(_third_party(p) - allowed)
+           for p in sorted((PKG / 'app').rglob('*.py'))}
+    assert {k: v for k, v in bad.items() if v} == {}
+
+
+def test_importing_the_app_layer_loads_no_rclpy():
+    probe = ('import importlib, json, pkgutil, sys\n'
+             'import kobuki_mrac.app as app\n'
+             'for m in pkgutil.walk_packages(app.__path__, "kobuki_mrac.app."):\n'
+             '    importlib.import_module(m.name)\n'
+             'print(json.dumps(sorted({m.split(".")[0] for m in sys.modules})))\n')
+    env = dict(os.environ)
+    env['PYTHONPATH'] = os.pathsep.join([str(PKG.parent)] + (
+        [env['PYTHONPATH']] if env.get('PYTHONPATH') else []))
+    proc = subprocess.run([sys.executable, '-c', probe], cwd=str(PKG.parent), env=env,
+                          capture_output=True, text=True, timeout=300, check=False)
+    assert proc.returncode == 0, proc.stderr
+    loaded = set(json.loads(proc.stdout.strip().splitlines()[-1]))
+    ros = {m for m in loaded if m.startswith(('rclpy', 'rosidl', 'rcl_')) or m.endswith('_msgs')
+           or m.endswith('_srvs')}
+    assert ros == set()
+
+
+def test_nodes_import_no_tools():
+    graph = import_graph()
+    bad = {n: sorted(m for m in graph[n] if _in(m, *TOOLS)) for n in graph if _in(n, NODES)}
+    assert {n: b for n, b in bad.items() if b} == {}
+    # the check sees the edges: tools (the bench, bringup) import the nodes, not the reverse
+    assert any(_in(m, NODES) for n in graph if _in(n, *TOOLS) for m in graph[n])
