@@ -16,9 +16,20 @@
 """
 The ROS-free application layer: what runs the numeric core on a robot or in a simulation.
 
-It imports :mod:`kobuki_mrac.core` only (no rclpy, no message types, no tools); the nodes and
-the tools import it.
+It imports :mod:`kobuki_mrac.core` and itself only (no rclpy, no message types, no tools); the
+nodes and the tools import it.
 
 - :mod:`.supervisor`: the adaptation supervisor (fallback to the fixed compensator).
 - :mod:`.simulation`: the offline closed loop with the supervisor in it.
+- :mod:`.velocity_request`: the drop-in mode's held velocity requests.
+- :mod:`.excitation`, :mod:`.calibration`: the calibration run's commands and its verdict.
+- :mod:`.compensator_loop`, :mod:`.kinematic_loop`: the decisions of the two controller nodes
+  (pairing by stamp, watchdogs, suspect holds, resume, diagnostics).
+- :mod:`.schedule`: the grid of stamps on a clock that may jump, the reference schedule.
+- :mod:`.fake_base`: the fake base's covariances and wheel joints.
+- :mod:`.guard` (input checks), :mod:`.sync` (stamp matching), :mod:`.telemetry` (counters,
+  log lines, rejection tallies): shared by the loops.
+
+The nodes (:mod:`kobuki_mrac.nodes`) declare parameters, convert messages, call these and
+publish what they return.
 """
