@@ -23,8 +23,8 @@ import math
 
 import pytest
 
+from kobuki_mrac.app import sync
 from kobuki_mrac.core.trajectory import Lemniscate
-from kobuki_mrac.nodes import sync
 
 
 def _grid(traj, n, period_ns=20_000_000):
@@ -104,9 +104,8 @@ def test_stamps_and_labelled_arrays():
         labelled_array('x', ['a'], [1.0, 2.0])
 
 
-@pytest.mark.ros
 def test_timeline_pause_resume_is_continuous():
-    from kobuki_mrac.nodes.trajectory_generator import Timeline
+    from kobuki_mrac.app.schedule import Timeline
     period = 20_000_000
     tl = Timeline(0, -1.0, True, period)
     assert tl.tau(50 * period) == -1.0 + 50 * 0.02
@@ -178,7 +177,7 @@ def test_node_defaults_are_safe_on_a_turtlebot2():
 
 
 def test_rate_check_says_when_odometry_disagrees_with_the_period():
-    from kobuki_mrac.nodes.sync import RateCheck
+    from kobuki_mrac.app.sync import RateCheck
     rc = RateCheck(20_000_000, window=25)
     for k in range(25):
         rc.add(k * 20_000_000)

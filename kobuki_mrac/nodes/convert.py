@@ -31,20 +31,15 @@ from nav_msgs.msg import Odometry, Path
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+from kobuki_mrac.app.guard import OdomFields
+from kobuki_mrac.app.sync import ns_to_sec, sec_to_ns
 from kobuki_mrac.core import angles
 
 __all__ = ['OdomSample', 'yaw_to_quaternion', 'quaternion_to_yaw', 'stamp_to_ns', 'ns_to_stamp',
            'ns_to_sec', 'sec_to_ns', 'odometry_message', 'odometry_sample', 'reference_message',
            'twist_message', 'twist_stamped_message', 'twist_values', 'labelled_array',
            'array_labels', 'vector3_stamped', 'path_message', 'joint_state_message',
-           'all_finite', 'diagnostic_array', 'odometry_fields', 'OdomFields',
-           'ODOM_POSE_COVARIANCE', 'UNUSED_COVARIANCE']
-
-#: covariance of the dimensions a planar base does not measure (z, roll, pitch), as kobuki_node
-UNUSED_COVARIANCE = 1e10
-
-#: kobuki_node's pose covariance diagonal [x, y, z, roll, pitch, yaw] (yaw from the gyro)
-ODOM_POSE_COVARIANCE = (0.1, 0.1, UNUSED_COVARIANCE, UNUSED_COVARIANCE, UNUSED_COVARIANCE, 0.05)
+           'all_finite', 'diagnostic_array', 'odometry_fields', 'OdomFields']
 
 
 class OdomSample(NamedTuple):
@@ -120,16 +115,6 @@ def ns_to_stamp(ns):
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
-def ns_to_sec(ns):
-    """Return integer nanoseconds as float seconds."""
-    return ns * 1e-9
-
-
-def sec_to_ns(sec):
-    """Return float seconds as integer nanoseconds (rounded)."""
-    return int(round(sec * 1e9))
-
-
 def _covariance(diag):
     cov = [0.0] * 36
     for i, d in enumerate(diag):
@@ -173,21 +158,6 @@ def odometry_message(stamp_ns, frame_id, child_frame_id, x, y, yaw, v, w,
     if twist_covariance is not None:
         msg.twist.covariance = _covariance(twist_covariance)
     return msg
-
-
-class OdomFields(NamedTuple):
-    """Everything the input checks (:mod:`.guard`) look at in an ``Odometry`` message."""
-
-    valid_stamp: bool
-    stamp_ns: int
-    frame_id: str
-    child_frame_id: str
-    x: float
-    y: float
-    yaw: float
-    v: float
-    w: float
-    quat: tuple
 
 
 def odometry_fields(msg):
