@@ -162,6 +162,8 @@ def test_the_checks_see_the_bench_package():
     assert BENCH in graph[f'{BENCH}.latency']  # its processes: python -m kobuki_mrac.bench
     assert 'kobuki_mrac.nodes.chain' in graph[f'{BENCH}.speed']  # inside a function
     assert graph[BENCH] == set()  # the package imports none of its modules: no circle
+
+
 def test_app_imports_only_core_and_app():
     graph = import_graph()
     app = [n for n in graph if _within(n, APP)]
@@ -208,7 +210,8 @@ def test_importing_the_app_layer_loads_no_rclpy():
 
 def test_nodes_import_no_tools():
     graph = import_graph()
-    bad = {n: sorted(m for m in graph[n] if _within(m, *TOOLS)) for n in graph if _within(n, NODES)}
+    bad = {n: sorted(m for m in graph[n] if _within(m, *TOOLS))
+           for n in graph if _within(n, NODES)}
     assert {n: b for n, b in bad.items() if b} == {}
     # the check sees the edges: tools (the bench, bringup) import the nodes, not the reverse
     assert any(_within(m, NODES) for n in graph if _within(n, *TOOLS) for m in graph[n])
