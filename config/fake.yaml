@@ -88,13 +88,13 @@
       # encoder velocities are means over the 20 ms period: (1 + exp(-a_m dt)) / 2, a_m = 20
       feedforward: 0.835
       freeze_on_saturation: true
-      gamma: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
+      gamma: [5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0]
       indirect: true
       normalize: true
       q: [1.0, 1.0]
       sigma: 0.2
     rls:
-      coupling_max: 0.5
+      coupling_max: 0.1
       delay_max: 3  # the delay is identified online among 0..3 packets
       delay_steps: 1
       error_dead_zone: [0.005, 0.01]

@@ -29,7 +29,7 @@
       a_m: [10.0, 10.0]
       dead_zone: 0.005
       feedforward: 0.909  # (1 + exp(-a_m dt)) / 2: kobuki_node's velocities are encoder means
-      gamma: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
+      gamma: [5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0]
       sigma: 0.5
     rls:
       delay_max: 3  # the delay is identified online among 0..3 packets

@@ -89,14 +89,14 @@
       delta_max: [2.0, 1.0, 1.0, 2.0, 2.0, 1.0, 1.0, 2.0]
       feedforward: 0.909  # (1 + exp(-a_m dt)) / 2: encoder means lag half a period
       freeze_on_saturation: true
-      # the default: on the wheel plant's robustness family 30 chatters on one member, 100 on most
-      gamma: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
+      # the default: on the wheel plant's robustness family 10 chatters with a 40 ms speed filter
+      gamma: [5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0]
       indirect: true
       normalize: true
       q: [1.0, 1.0]
       sigma: 0.5  # more leakage
     rls:
-      coupling_max: 0.5
+      coupling_max: 0.1  # above every published |theta3|, |theta5| (0.084 at most)
       delay_max: 3  # the delay is identified online among 0..3 packets
       delay_steps: 1  # the base executes a command one 20 ms packet later
       error_dead_zone: [0.005, 0.01]  # ~3x the encoder / gyro noise

@@ -119,15 +119,15 @@ def test_kobuki_eight_wheel_plant_mrac_beats_kinematic_without_chatter():
     """
     Check kobuki-eight on the wheel plant, every Kobuki effect on, [20, 60] s.
 
-    The plant is not the controller's model. Odometry-tracking RMS measured: MRAC 4.2 mm,
-    kinematic only 23.4 mm (0.18 x); asserted MRAC <= 0.35 x kinematic and <= 7 mm (a 2x
-    regression fails both). The MRAC's commands vary at most 3 x the kinematic-only command's
-    (measured 1.1 x in v, 1.5 x in w), stay inside KobukiLimits(), and the supervisor never
-    falls back.
+    The plant is not the controller's model. Odometry-tracking RMS measured: MRAC 6.7 mm
+    (gamma 5, coupling_max 0.1), kinematic only 23.4 mm (0.29 x); asserted MRAC <= 0.5 x
+    kinematic and <= 10 mm (1.5 x the measured value: a 2x regression fails). The MRAC's
+    commands vary at most 3 x the kinematic-only command's (measured 1.16 x in v, 1.08 x in
+    w), stay inside KobukiLimits(), and the supervisor never falls back.
     """
     mrac, kin = _rms('kobuki-eight'), _rms('kobuki-eight', 'kinematic')
-    assert mrac <= 0.35 * kin
-    assert mrac <= 0.007
+    assert mrac <= 0.5 * kin
+    assert mrac <= 0.010
     tr, trk = _run('kobuki-eight'), _run('kobuki-eight', 'kinematic')
     w = get_scenario('kobuki-eight').window
     for col in ('v_cmd', 'w_cmd'):
@@ -156,15 +156,15 @@ def test_kobuki_payload_mrac_beats_fixed_and_kinematic():
     """
     Check kobuki-payload (5 kg put on at 20 s) on the wheel plant, [25, 60] s.
 
-    Measured odometry RMS: MRAC 4.2 mm, kinematic only 23.8 mm, fixed 30.7 mm (the nominal
-    prior is too slow for this base: the fixed law chatters). The issue's targets: MRAC
-    <= 0.5 x kinematic and <= 0.7 x fixed; asserted with the tighter 0.35 x kinematic (a 2x
-    regression fails) and <= 7 mm.
+    Measured odometry RMS: MRAC 7.2 mm (gamma 5, coupling_max 0.1), kinematic only 23.8 mm,
+    fixed 30.7 mm (the nominal prior is too slow for this base: the fixed law chatters). The
+    issue's targets: MRAC <= 0.5 x kinematic and <= 0.7 x fixed, asserted, and <= 11 mm
+    (1.5 x the measured value: a 2x regression fails).
     """
     mrac = _rms('kobuki-payload')
-    assert mrac <= 0.35 * _rms('kobuki-payload', 'kinematic')
+    assert mrac <= 0.5 * _rms('kobuki-payload', 'kinematic')
     assert mrac <= 0.7 * _rms('kobuki-payload', 'fixed')
-    assert mrac <= 0.007
+    assert mrac <= 0.011
 
 
 def _bounds():

@@ -208,7 +208,7 @@ def _run_chain(ctx, changes=None, at_step=1000, steps=1500):  # noqa: F811
 def test_changing_gains_while_running_is_smooth(ctx):  # noqa: F811
     changes = {
         'controller': {'tangent.zeta': 1.0, 'tangent.b': 15.0},
-        # a robot-file-like change around the defaults (gamma 10, forgetting 0.999); gamma 100
+        # a robot-file-like change around the defaults (gamma 5, forgetting 0.999); gamma 100
         # is itself no stable setting on the wheel plant, whatever the switch
         'compensator': {'mrac.a_m': [10.0, 10.0], 'mrac.gamma': [20.0] * 8, 'mrac.sigma': 0.5,
                         'mrac.dead_zone': 0.005, 'mrac.feedforward': 0.9,

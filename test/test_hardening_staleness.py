@@ -232,8 +232,9 @@ def test_chain_stops_while_the_generator_hangs_and_converges_after(ctx):  # noqa
     from kobuki_mrac.nodes.chain import build_chain, wait_connected
     from kobuki_mrac.nodes.convert import odometry_sample, stamp_to_ns
     from kobuki_mrac.nodes.fake_kobuki import LOCKSTEP_START
+    # 50 ms: no step without its answer on a loaded machine (5 ms missed some)
     chain = build_chain('kobuki-eight', 'mrac', record=False, context=ctx,
-                        overrides={'fake_kobuki': {'lockstep_timeout': 0.005}})
+                        overrides={'fake_kobuki': {'lockstep_timeout': 0.05}})
     h = Node('harness', context=ctx)
     cmds, gt, err = [], {}, {}
     h.create_subscription(TwistStamped, 'cmd_vel', lambda m: cmds.append(
@@ -260,9 +261,13 @@ def test_chain_stops_while_the_generator_hangs_and_converges_after(ctx):  # noqa
         assert len({s for s, _, _ in stale}) >= 0.95 * 2.5 / 0.02
         assert comp.compensator.frozen and comp.counters['watchdog_trips'] == 1
         # the wheel plant's firmware PID unwinds its integral (1 s integral time) before the
-        # base is at rest: measured 1.2 cm/s left 3 s after the hang, at rest by 5 s
+        # base is at rest: measured 1.2 cm/s left 3 s after the hang, at rest by 5 s. At rest:
+        # each wheel's rim under 1 cm/s, i.e. |v| < 0.01 m/s and |w| < 0.01 / 0.115 rad/s
+        # (0.017 rad/s was measured once, 2 mm/s at the rim)
         _spin_until(ex, lambda: base.sim_time >= t0 + 5.0, timeout=60.0)
-        assert abs(base.base.ground_truth.v) < 0.01 and abs(base.base.ground_truth.w) < 0.01
+        half_track = 0.5 * base.base.plant.geometry.wheel_separation
+        assert abs(base.base.ground_truth.v) < 0.01
+        assert abs(base.base.ground_truth.w) < 0.01 / half_track
         ex.add_node(gen)
         t1 = base.sim_time
         _spin_until(ex, lambda: base.sim_time >= t1 + 15.0, timeout=120.0)

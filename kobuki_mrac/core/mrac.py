@@ -89,11 +89,14 @@ class MracGains:
     q : tuple of float
         Diagonal of ``Q`` > 0 in the Lyapunov equation.
     gamma : tuple of float
-        Adaptation gains, the diagonal of ``Gamma`` (8 values, >= 0). Default 10: on the
+        Adaptation gains, the diagonal of ``Gamma`` (8 values, >= 0). Default 5: on the
         wheel plant's robustness family (delay 0-3 packets, wheel PID gains x0.5-x1.5, the
-        speed filter 0-40 ms, friction x0-x3, payload 0-5 kg) 30 still passes and 100 chatters,
-        so 10 keeps a factor 3 margin; the paper preset uses 1000 (its 3 s disturbance band on
-        its own model).
+        speed filter 0-40 ms, friction x0-x3, payload 0-5 kg; RLS ``coupling_max`` 0.1) the
+        40 ms speed filter is the first member to chatter: command variation 1.2 x the
+        kinematic-only command's at 5, 1.3 at 7, up to 2.0 at 8.5 and 4.1 at 10 (the bench's
+        limit is 3), so 5 keeps a margin of about 2 on the gain; it costs tracking (kobuki-eight
+        6.7 mm at 5, 4.6 mm at 10, kinematic only 23 mm). The paper preset uses 1000 (its 3 s
+        disturbance band on its own model).
     sigma : float
         Leakage rate of ``delta`` [1/s], >= 0.
     dead_zone : float
@@ -120,7 +123,7 @@ class MracGains:
     a_m: tuple = (12.0, 12.0)
     b_m: tuple = None
     q: tuple = (1.0, 1.0)
-    gamma: tuple = (10.0,) * 8
+    gamma: tuple = (5.0,) * 8
     sigma: float = 0.2
     dead_zone: float = 0.0
     normalize: bool = True

@@ -85,7 +85,13 @@ class RlsGains:
     gain_min, gain_max : float
         Bounds on the DC gains ``1 / theta4`` and ``1 / theta6``.
     coupling_max : float
-        Bound on ``|theta3|`` and ``|theta5|``.
+        Bound on ``|theta3|`` and ``|theta5|``. Default 0.1: above every published value (the
+        largest, 0.084, a Pioneer 3-DX; wheelchairs with 55-125 kg stay below 0.014; a
+        least-squares fit of the wheel plant gives 0.003 and 0.02). In closed loop on a
+        trajectory that excites them little the coupling estimates otherwise wander to a wide
+        bound (0.5 before): with no packet delay on the wheel plant they dragged the w channel
+        into chatter and the supervisor's fallback to a drifted estimate (58 mm RMS against
+        22 mm kinematic only; with 0.1, 3 to 5 mm). The paper preset keeps 0.5.
     offset_max : float
         Bound on the estimated input offset ``d`` [m/s or rad/s]; 0 turns the offset off.
     error_dead_zone : tuple of float
@@ -110,7 +116,7 @@ class RlsGains:
     tau_max: float = 5.0
     gain_min: float = 0.2
     gain_max: float = 5.0
-    coupling_max: float = 0.5
+    coupling_max: float = 0.1
     offset_max: float = 0.0
     error_dead_zone: tuple = (0.0, 0.0)
     delay_max: int = 3
@@ -152,7 +158,7 @@ class RlsGains:
 
 
 #: the paper reproduction's estimator: 4 s memory, no input delay (its plant has none)
-PAPER_RLS = RlsGains(forgetting=0.995, delay_steps=0, delay_max=0)
+PAPER_RLS = RlsGains(forgetting=0.995, delay_steps=0, delay_max=0, coupling_max=0.5)
 
 
 def theta_to_arx(theta, dt):
