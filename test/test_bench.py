@@ -84,9 +84,10 @@ def test_tracking_structure(small_run):
     """
     kobuki-eight is run on the wheel plant and on the theta plant, every controller.
 
-    On the wheel plant (every sensing effect on) the MRAC's odometry RMS is measured at 4.2 mm
-    against 23.4 mm kinematic-only: asserted <= 0.35 x kinematic (a 2x regression fails), and
-    its command variation within 3 x the kinematic-only command's (measured 1.1 x / 1.5 x).
+    On the wheel plant (every sensing effect on) the MRAC's odometry RMS is measured at 6.7 mm
+    against 23.4 mm kinematic-only (0.29 x): asserted <= 0.5 x kinematic (a 2x regression
+    fails), and its command variation within 3 x the kinematic-only command's (measured
+    1.2 x / 1.1 x).
     """
     _, res = small_run
     rows = {r['plant']: r for r in res['tracking']}
@@ -101,7 +102,7 @@ def test_tracking_structure(small_run):
             assert m['max'] >= m['rms'] and m['max_true'] >= m['rms_true']
             assert m['finite'] and m['within_limits']
     wh = rows['wheels']['controllers']
-    assert wh['mrac']['rms'] <= 0.35 * wh['kinematic']['rms']
+    assert wh['mrac']['rms'] <= 0.5 * wh['kinematic']['rms']
     assert wh['mrac']['tv_v'] <= 3.0 * wh['kinematic']['tv_v']
     assert wh['mrac']['tv_w'] <= 3.0 * wh['kinematic']['tv_w']
     assert wh['mrac']['fallbacks'] == 0
@@ -207,7 +208,7 @@ def test_evaluate_targets_pass_and_miss():
            'floor': {'rms_true': 1e-3},
            'controllers': {'kinematic': _ctl(4e-2, (0.2, 1.0)), 'fixed': _ctl(2e-3),
                            'mrac': _ctl(1.2e-3, (0.5, 3.5)), 'martins': _ctl(5e-4),
-                           'mrac_dfl': _ctl(5e-5)}}
+                           'mrac_dfl': _ctl(5e-5), 'mrac_robot': _ctl(4e-4, (0.5, 1.0))}}
     fault = {'scenario': 'fault-stall', 'plant': 'wheels', 'window': [20, 60],
              'floor': {'rms_true': 1e-3},
              'controllers': {'kinematic': _ctl(4e-2), 'mrac': _ctl(1e-2, recovery=6.0)}}
@@ -228,6 +229,12 @@ def test_evaluate_targets_pass_and_miss():
     assert tv['status'] == 'MISS' and abs(tv['value'] - 3.5) < 1e-12
     assert t['MRAC / fixed with a 5 kg payload (wheels plant)']['status'] == 'PASS'
     assert t['MRAC / kinematic with a 5 kg payload (wheels plant)']['status'] == 'PASS'
+    # the robot file's MRAC is judged by the same targets, on its own numbers
+    robot = t['MRAC (robot file) odometry RMS [mm] <= every baseline on kobuki-payload '
+              '(wheels plant)']
+    assert robot['status'] == 'PASS' and abs(robot['value'] - 0.4) < 1e-9
+    assert t['MRAC (robot file) command variation / kinematic-only on kobuki-payload '
+             '(wheels plant)']['status'] == 'PASS'
     rec = [v for k, v in t.items() if k.startswith('MRAC back within')]
     assert len(rec) == 1 and rec[0]['status'] == 'MISS'
     rob = [v for k, v in t.items() if k.startswith('robustness family')]
@@ -295,3 +302,20 @@ def test_module_entry_points():
     r = _module_main('--relay', 'nonsense')
     assert r.returncode == 2
     assert 'usage: python -m kobuki_mrac.bench --relay odom|command' in r.stderr
+
+
+def test_robot_file_gains_are_the_files():
+    """The bench's robot-file MRAC runs the compensator settings written in the file."""
+    from pathlib import Path
+
+    import yaml
+
+    from kobuki_mrac.bench.simulation import ROBOT_FILE, robot_file_gains
+    path = Path(__file__).resolve().parents[1] / 'config' / ROBOT_FILE
+    params = yaml.safe_load(path.read_text())['/**/mrac_compensator']['ros__parameters']
+    mg, rg, sup = robot_file_gains()
+    assert list(mg.gamma) == params['mrac']['gamma']
+    assert list(mg.a_m) == params['mrac']['a_m'] and mg.sigma == params['mrac']['sigma']
+    assert rg.coupling_max == params['rls']['coupling_max']
+    assert list(rg.error_dead_zone) == params['rls']['error_dead_zone']
+    assert sup.window == params['supervisor']['window']

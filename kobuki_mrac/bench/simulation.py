@@ -19,25 +19,58 @@ Every controller runs through :func:`kobuki_mrac.core.sim.simulate`; the MRAC wi
 adaptation supervisor (:func:`kobuki_mrac.app.simulation.simulate_supervised`), as on the robot.
 """
 
+from pathlib import Path
+
 import numpy as np
+import yaml
 
 from kobuki_mrac.app.simulation import simulate_supervised
 from kobuki_mrac.core.metrics import tracking_metrics
 from kobuki_mrac.core.model import KobukiLimits
 from kobuki_mrac.core.sim import SimConfig, simulate
+from kobuki_mrac.presets import file_parameters, gains_from_parameters
 
-__all__ = ['CONTROLLERS', 'ZERO_RMS', 'simulate_controller', 'row_metrics']
+__all__ = ['CONTROLLERS', 'ZERO_RMS', 'ROBOT_FILE', 'robot_file_gains', 'simulate_controller',
+           'row_metrics']
 
 #: controllers of the tracking section: key -> label
 CONTROLLERS = {
     'kinematic': 'kinematic only',
     'fixed': 'fixed model-following',
     'mrac': 'MRAC (ours)',
+    'mrac_robot': 'MRAC, robot file',
     'mrac_dfl': 'MRAC + DFL law',
     'martins': 'Martins et al. 2008',
 }
 #: below this both RMS values are numerically zero [m]
 ZERO_RMS = 1e-6
+#: the parameter file of a TurtleBot2 (``mrac_robot`` runs the compensator settings in it)
+ROBOT_FILE = 'turtlebot2.yaml'
+
+
+def robot_file_gains(path=None):
+    """
+    Return the compensator settings of the robot file, as ``mrac_compensator`` reads them.
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        The file (default: :data:`ROBOT_FILE` of the source checkout's ``config/``, else of
+        the installed package's share directory).
+
+    Returns
+    -------
+    tuple
+        ``(MracGains, RlsGains, SupervisorParams)``.
+
+    """
+    if path is None:
+        path = Path(__file__).resolve().parents[2] / 'config' / ROBOT_FILE
+        if not path.is_file():
+            from ament_index_python.packages import get_package_share_directory
+            path = Path(get_package_share_directory('kobuki_mrac')) / 'config' / ROBOT_FILE
+    data = yaml.safe_load(Path(path).read_text())
+    return gains_from_parameters(file_parameters(data, 'mrac_compensator'))
 
 
 def simulate_controller(scenario, controller, seed=0, duration=None, plant=None):
@@ -52,7 +85,8 @@ def simulate_controller(scenario, controller, seed=0, duration=None, plant=None)
     scenario : Scenario
         What to run.
     controller : str
-        A key of :data:`CONTROLLERS`, or ``floor`` (tangent law, perfect base).
+        A key of :data:`CONTROLLERS`, or ``floor`` (tangent law, perfect base);
+        ``mrac_robot`` is the MRAC with the settings of :data:`ROBOT_FILE`.
     seed : int
         Seed of the base's noise.
     duration : float, optional
@@ -76,6 +110,11 @@ def simulate_controller(scenario, controller, seed=0, duration=None, plant=None)
     if controller == 'mrac':
         return simulate_supervised(scenario, SimConfig(controller='mrac', duration=duration,
                                                        seed=seed, plant=plant))
+    if controller == 'mrac_robot':
+        mg, rg, sup = robot_file_gains()
+        return simulate_supervised(scenario, SimConfig(controller='mrac', duration=duration,
+                                                       seed=seed, plant=plant, mrac_gains=mg,
+                                                       rls_gains=rg), supervisor=sup)
     if controller in ('kinematic', 'fixed', 'martins'):
         return simulate(scenario, SimConfig(controller=controller, duration=duration,
                                             seed=seed, plant=plant))

@@ -53,6 +53,60 @@ def _target(name, value, target, ok, note=''):
             'status': 'n/a' if ok is None else ('PASS' if ok else 'MISS'), 'note': note}
 
 
+def _tracking_targets(row, key, label):
+    """Return the tracking targets of one compensator (``key``) on one row of the section."""
+    out = []
+    ctl = row['controllers']
+    name, plant = row['scenario'], row['plant']
+    if not name.startswith(('kobuki-', 'fault-')) or key not in ctl:
+        return out
+    ours = ctl[key]['rms']
+    tag = f'{name} ({plant} plant)'
+    beaten = [(b, ctl[b]['rms']) for b in BASELINES if b in ctl
+              and ours > ctl[b]['rms'] * (1.0 + 1e-9) + ZERO_RMS]
+    note = '; '.join(f'{b} is lower ({mm(r)} mm vs {mm(ours)} mm)' for b, r in beaten)
+    out.append(_target(f'{label} odometry RMS [mm] <= every baseline on {tag}',
+                       ours * 1e3, 'min(' + ', '.join(BASELINES) + ')', not beaten,
+                       note))
+    if plant != 'wheels':
+        return out
+    if 'kinematic' in ctl:
+        kin = ctl['kinematic']
+        ratio = max(ctl[key]['tv_v'] / max(kin['tv_v'], 1e-9),
+                    ctl[key]['tv_w'] / max(kin['tv_w'], 1e-9))
+        goal = TARGETS['tv_ratio']
+        out.append(_target(f'{label} command variation / kinematic-only on {tag}', ratio,
+                           f'<= {goal:g} (v and w)', ratio <= goal,
+                           '' if ratio <= goal else
+                           f'TV v {ctl[key]["tv_v"]:.2f} vs {kin["tv_v"]:.2f}, '
+                           f'w {ctl[key]["tv_w"]:.2f} vs {kin["tv_w"]:.2f}; '
+                           f'fallbacks {ctl[key].get("fallbacks")}'))
+    if name == 'kobuki-payload':
+        for b in ('fixed', 'kinematic'):
+            goal = TARGETS[f'payload_vs_{b}']
+            if b in ctl:
+                r = ours / ctl[b]['rms']
+                out.append(_target(f'{label} / {b} with a 5 kg payload ({plant} plant)', r,
+                                   f'<= {goal:g}', r <= goal,
+                                   '' if r <= goal else
+                                   f'{mm(ours)} mm vs {mm(ctl[b]["rms"])} mm'))
+    rec = ctl[key].get('recovery')
+    if rec is not None:
+        goal = TARGETS['recovery_s']
+        out.append(_target(f'{label} back within {RECOVERY_ERROR * 100:g} cm after the '
+                           f'fault of {name} [s]', rec, f'<= {goal:g}',
+                           rec <= goal, '' if rec <= goal else
+                           'the robot is behind the moving reference after the fault '
+                           'and closes the gap at most at the speed limit; kinematic '
+                           f'only: {fmt(ctl.get("kinematic", {}).get("recovery"), 2)} '
+                           's'))
+    ok = ctl[key]['finite'] and ctl[key]['within_limits']
+    if not ok:
+        out.append(_target(f'{label} commands finite and within the limits on {tag}',
+                           False, 'True', False, 'a non-finite or out-of-limit command'))
+    return out
+
+
 def evaluate_targets(results):
     """
     Judge the measured numbers against the goals of :data:`TARGETS`.
@@ -73,54 +127,9 @@ def evaluate_targets(results):
     rows = results.get('tracking')
     if rows:
         for row in rows:
-            ctl = row['controllers']
-            name, plant = row['scenario'], row['plant']
-            if not name.startswith(('kobuki-', 'fault-')) or 'mrac' not in ctl:
-                continue
-            ours = ctl['mrac']['rms']
-            tag = f'{name} ({plant} plant)'
-            beaten = [(b, ctl[b]['rms']) for b in BASELINES if b in ctl
-                      and ours > ctl[b]['rms'] * (1.0 + 1e-9) + ZERO_RMS]
-            note = '; '.join(f'{b} is lower ({mm(r)} mm vs {mm(ours)} mm)' for b, r in beaten)
-            out.append(_target(f'MRAC odometry RMS [mm] <= every baseline on {tag}',
-                               ours * 1e3, 'min(' + ', '.join(BASELINES) + ')', not beaten,
-                               note))
-            if plant != 'wheels':
-                continue
-            if 'kinematic' in ctl:
-                kin = ctl['kinematic']
-                ratio = max(ctl['mrac']['tv_v'] / max(kin['tv_v'], 1e-9),
-                            ctl['mrac']['tv_w'] / max(kin['tv_w'], 1e-9))
-                goal = TARGETS['tv_ratio']
-                out.append(_target(f'MRAC command variation / kinematic-only on {tag}', ratio,
-                                   f'<= {goal:g} (v and w)', ratio <= goal,
-                                   '' if ratio <= goal else
-                                   f'TV v {ctl["mrac"]["tv_v"]:.2f} vs {kin["tv_v"]:.2f}, '
-                                   f'w {ctl["mrac"]["tv_w"]:.2f} vs {kin["tv_w"]:.2f}; '
-                                   f'fallbacks {ctl["mrac"].get("fallbacks")}'))
-            if name == 'kobuki-payload':
-                for b in ('fixed', 'kinematic'):
-                    goal = TARGETS[f'payload_vs_{b}']
-                    if b in ctl:
-                        r = ours / ctl[b]['rms']
-                        out.append(_target(f'MRAC / {b} with a 5 kg payload ({plant} plant)', r,
-                                           f'<= {goal:g}', r <= goal,
-                                           '' if r <= goal else
-                                           f'{mm(ours)} mm vs {mm(ctl[b]["rms"])} mm'))
-            rec = ctl['mrac'].get('recovery')
-            if rec is not None:
-                goal = TARGETS['recovery_s']
-                out.append(_target(f'MRAC back within {RECOVERY_ERROR * 100:g} cm after the '
-                                   f'fault of {name} [s]', rec, f'<= {goal:g}',
-                                   rec <= goal, '' if rec <= goal else
-                                   'the robot is behind the moving reference after the fault '
-                                   'and closes the gap at most at the speed limit; kinematic '
-                                   f'only: {fmt(ctl.get("kinematic", {}).get("recovery"), 2)} '
-                                   's'))
-            ok = ctl['mrac']['finite'] and ctl['mrac']['within_limits']
-            if not ok:
-                out.append(_target(f'MRAC commands finite and within the limits on {tag}',
-                                   False, 'True', False, 'a non-finite or out-of-limit command'))
+            for key, label in (('mrac', 'MRAC'), ('mrac_robot', 'MRAC (robot file)')):
+                if key == 'mrac' or row['plant'] == 'wheels':
+                    out += _tracking_targets(row, key, label)
         eight = next((r for r in rows if r['scenario'] == 'kobuki-eight'
                       and r['plant'] == 'theta'), None)
         if eight is not None and 'mrac' in eight['controllers']:

@@ -405,7 +405,7 @@ def dropin_gains():
     """
     Return the compensator settings of the drop-in configuration (``config/nav2.yaml``).
 
-    The robot settings of ``config/turtlebot2.yaml``: a_m = 10 1/s, Gamma = 10 (the default),
+    The robot settings of ``config/turtlebot2.yaml``: a_m = 10 1/s, Gamma = 5 (the default),
     dead zone at the encoder noise level, sigma 0.5, feedforward ``(1 + phi) / 2`` for encoder
     means, RLS with the one-packet delay first (searched among 0..3), forgetting 0.999 (the
     default) and an error dead zone at 3x the noise. A test checks that the preset and these
