@@ -295,3 +295,190 @@ def test_module_entry_points():
     r = _module_main('--relay', 'nonsense')
     assert r.returncode == 2
     assert 'usage: python -m kobuki_mrac.bench --relay odom|command' in r.stderr
+
+
+# ---------------------------------------------------------------- issue 14: like for like
+
+
+def _ls(period_ratio=1.1, rtf=25.0):
+    return {'available': True, 'plant': 'wheels', 'real_time_factor': rtf,
+            'period_us': 1000.0 * period_ratio, 'ring_round_us': 1000.0,
+            'period_ratio': period_ratio}
+
+
+def _mem(node_ratio=1.1, bringup_ratio=1.4, tools=()):
+    def proc(ratio, loaded=()):
+        return {'start': {'rss_mb': 70.0 * ratio}, 'end': {'rss_mb': 70.0 * ratio},
+                'ratio_start': ratio, 'ratio_end': ratio, 'tool_imports': list(loaded),
+                'modules': 500,
+                'mappings': [{'mapping': 'anonymous', 'rss_mb': 30.0 + 70.0 * (ratio - 1)},
+                             {'mapping': 'libfastrtps.so', 'rss_mb': 11.0}]}
+    bare = {'start': {'rss_mb': 70.0}, 'end': {'rss_mb': 70.0},
+            'mappings': [{'mapping': 'anonymous', 'rss_mb': 30.0},
+                         {'mapping': 'libfastrtps.so', 'rss_mb': 11.0}]}
+    nodes = {n: proc(node_ratio, tools if n == 'mrac_compensator' else ())
+             for n in ('fake_kobuki', 'mrac_compensator')}
+    return {'sim_seconds': 600.0, 'start_sim': 2.0, 'bare': {'modules': 446, 'tool_imports': []},
+            'nodes': {'processes': nodes, 'bare': bare,
+                      'sim_time': {'start': 2.0, 'end': 600.0}},
+            'bringup': {'processes': {'bringup': proc(bringup_ratio)}, 'bare': bare,
+                        'sim_time': {'start': 2.0, 'end': 600.0}}}
+
+
+def _lat(events=(1.05, 1.08), default=0.95):
+    def path(median, p99):
+        return {'n': 100, 'lost': 0, 'median_ms': median, 'p90_ms': p99, 'p99_ms': p99,
+                'mean_ms': median, 'max_ms': p99}
+    return {'chain': path(1.0, 2.0), 'relay_events': path(1.0 / events[0], 2.0 / events[1]),
+            'relay': path(1.0 / default, 2.0), 'ratio': default, 'ratio_events': events[0],
+            'ratio_events_p99': events[1]}
+
+
+def test_issue14_targets_flip_with_their_goals(monkeypatch):
+    """Like-for-like latency, lockstep period and memory: moving a goal moves the verdict."""
+    from kobuki_mrac.bench.targets import (LATENCY_EVENTS_TARGETS, LATENCY_TARGET,
+                                           LOCKSTEP_PERIOD_TARGET)
+    res = {'latency': _lat(), 'memory': _mem(),
+           'speed': {'lockstep': _ls(), 'offline': {
+               'wheels': {'real_time_factor': 300.0}, 'theta': {'real_time_factor': 600.0}}}}
+    period = f'{LOCKSTEP_PERIOD_TARGET} (wheels plant)'
+    node = 'memory: mrac_compensator process / bare rclpy node (VmRSS)'
+    bringup = 'memory: kobuki_mrac bringup --lockstep / bare rclpy node (VmRSS)'
+    tools = [n for n in (x['target'] for x in evaluate_targets(res))
+             if n.startswith('memory: node processes that loaded')]
+    assert len(tools) == 1
+
+    def status():
+        return {x['target']: x['status'] for x in evaluate_targets(res)}
+    s = status()
+    assert [s[n] for n in LATENCY_EVENTS_TARGETS + (LATENCY_TARGET, period, node, bringup,
+                                                    tools[0])] == ['PASS'] * 7
+    monkeypatch.setitem(TARGETS, 'latency_ratio_events', 1.06)  # between median and p99
+    monkeypatch.setitem(TARGETS, 'lockstep_period_ratio', 1.05)
+    monkeypatch.setitem(TARGETS, 'memory_node_ratio', 1.05)
+    monkeypatch.setitem(TARGETS, 'memory_bringup_ratio', 1.3)
+    s = status()
+    assert s[LATENCY_EVENTS_TARGETS[0]] == 'PASS' and s[LATENCY_EVENTS_TARGETS[1]] == 'MISS'
+    assert s[LATENCY_TARGET] == 'PASS'  # its own goal did not move
+    assert s[period] == s[node] == s[bringup] == 'MISS'
+    t = {x['target']: x for x in evaluate_targets(res)}
+    assert 'where_the_time_goes.lockstep' in t[period]['note']
+    assert 'where_the_time_goes.memory' in t[node]['note']
+    res['memory'] = _mem(tools=('matplotlib',))
+    t = {x['target']: x for x in evaluate_targets(res)}
+    assert t[tools[0]]['status'] == 'MISS' and t[tools[0]]['value'] == 1
+    assert 'mrac_compensator: matplotlib' in t[tools[0]]['note']
+    res['speed']['lockstep'] = {'available': False, 'reason': 'not available (test)'}
+    res['latency'] = {'error': 'no ROS'}
+    res['memory'] = {'error': 'no ROS'}
+    s = status()
+    assert s[period] == s[LATENCY_EVENTS_TARGETS[0]] == s[LATENCY_TARGET] == 'n/a'
+    assert s['memory: node processes / bare rclpy node (VmRSS)'] == 'n/a'
+
+
+def test_memory_breakdown_and_report():
+    """A missed memory target says where the memory goes; the report prints the table."""
+    from kobuki_mrac.bench.diagnosis import explain_memory, memory_breakdown
+    from kobuki_mrac.bench.report import memory_markdown
+    mem = _mem(node_ratio=1.5)
+    name = 'memory: fake_kobuki process / bare rclpy node (VmRSS)'
+    br = memory_breakdown(mem, {name})
+    assert set(br) == {'fake_kobuki'}
+    b = br['fake_kobuki']
+    assert b['extra_mb'] == pytest.approx(35.0)
+    assert b['by_mapping'][0] == {'mapping': 'anonymous', 'rss_mb': pytest.approx(65.0),
+                                  'bare_mb': 30.0, 'extra_mb': pytest.approx(35.0)}
+    res = {'memory': mem, 'where_the_time_goes': {'memory': br},
+           'targets': evaluate_targets({'memory': mem})}
+    explain_memory(res)
+    t = {x['target']: x for x in res['targets']}
+    assert t[name]['status'] == 'MISS' and 'anonymous +35.0 MB' in t[name]['note']
+    md = memory_markdown(mem)
+    assert '| fake_kobuki |' in md and 'bare node (beside bringup)' in md
+
+
+def test_memory_readers(tmp_path):
+    """VmRSS, the resident size by mapping and the importtime parser, on this process."""
+    from kobuki_mrac.bench.memory import (imported_modules, read_status, rss_by_mapping,
+                                          TOOL_IMPORTS)
+    st = read_status(os.getpid())
+    assert _finite(st['rss_mb']) and st['hwm_mb'] >= st['rss_mb'] > 0.0
+    rows = rss_by_mapping(os.getpid(), n=50)
+    assert rows and all(r['rss_mb'] >= 0.0 for r in rows)
+    assert sum(r['rss_mb'] for r in rows) <= st['hwm_mb'] * 1.05 + 1.0
+    assert read_status(2 ** 22 + 12345) is None  # above pid_max: no such process
+    log = tmp_path / 'err.log'
+    log.write_text('import time: self [us] | cumulative | imported package\n'
+                   'import time:       120 |        120 |   _io\n'
+                   'import time:        80 |        300 |     matplotlib.pyplot\n'
+                   '[INFO] [1.0] [node]: import time: not a module | x\n')
+    assert imported_modules(str(log)) == {'_io', 'matplotlib.pyplot'}
+    assert 'matplotlib' in TOOL_IMPORTS
+
+
+@pytest.fixture(scope='module')
+def ros_run(tmp_path_factory):
+    """Run the latency, speed and memory sections once, quick, through the CLI."""
+    out = tmp_path_factory.mktemp('bench_ros') / 'out'
+    rc = cli.main(['bench', '--', '--quick', '--sections', 'latency,speed,memory',
+                   '--latency-seconds', '2', '--lockstep-seconds', '2', '--memory-seconds',
+                   '6', '--no-plots', '--out', str(out)])
+    assert rc == 0
+    with open(out / 'bench.json') as f:
+        return out, json.load(f)
+
+
+@pytest.mark.ros
+def test_ros_sections_structure(ros_run):
+    """
+    Latency (three paths), lockstep against the ring, memory: the structure of the results.
+
+    No timing is judged here (the statuses are the bench's output); the node processes load
+    none of the tools' imports (deterministic: test_node_imports.py checks the modules).
+    """
+    from kobuki_mrac.bench.memory import NODE_NAMES
+    out, res = ros_run
+    lat = res['latency']
+    assert 'error' not in lat, lat.get('error')
+    for key in ('chain', 'relay_events', 'relay'):
+        s = lat[key]
+        assert s['n'] + s['lost'] == 100  # 2 s at 50 Hz
+        if s['n']:
+            assert 0.0 < s['median_ms'] <= s['p99_ms'] <= s['max_ms']
+        assert len(lat[key + '_samples_ms']) == s['n']
+    for key in ('ratio', 'ratio_p99', 'ratio_events', 'ratio_events_p99'):
+        assert lat[key] is None or (_finite(lat[key]) and lat[key] > 0.0)
+    ls = res['speed']['lockstep']
+    assert ls['available'] and ls['plant'] == 'wheels' and ls['rows'] == 101
+    assert len(ls['ring']) == 2
+    for r in ls['ring']:
+        assert r['rounds'] == 101 and _finite(r['round_us']) and r['round_us'] > 0.0
+    assert ls['period_ratio'] == pytest.approx(ls['period_us'] / ls['ring_round_us'])
+    mem = res['memory']
+    assert 'error' not in mem, mem.get('error')
+    assert set(mem['nodes']['processes']) == set(NODE_NAMES)
+    assert set(mem['bringup']['processes']) == {'bringup'}
+    for phase in ('nodes', 'bringup'):
+        ph = mem[phase]
+        assert ph['sim_time']['end'] >= 6.0 and ph['sim_time']['start'] >= 2.0
+        for d in ph['processes'].values():
+            for when in ('start', 'end'):
+                assert _finite(d[when]['rss_mb']) and d[when]['rss_mb'] > 0.0
+                assert _finite(d[f'ratio_{when}'])
+            assert d['modules'] > 0 and d['mappings']
+    for name, d in mem['nodes']['processes'].items():
+        assert d['tool_imports'] == [], name
+    names = [t['target'] for t in res['targets']]
+    for prefix in ('latency ratio chain / relays on the same executor (median)',
+                   'latency ratio chain / relays on the same executor (p99)',
+                   'latency ratio chain / relays on the default executor (median)',
+                   'lockstep control period / one round of three bare relays in a ring',
+                   'memory: kobuki_mrac bringup --lockstep', 'memory: node processes that'):
+        assert any(n.startswith(prefix) for n in names), prefix
+    assert sum(n.startswith('memory: ') and n.endswith('(VmRSS)') for n in names) == 5
+    for t in res['targets']:
+        assert t['status'] in ('PASS', 'MISS', 'n/a')
+    tool = next(t for t in res['targets'] if t['target'].startswith('memory: node processes'))
+    assert tool['status'] == 'PASS'
+    md = (out / 'bench.md').read_text()
+    assert '## Memory' in md and 'two bare relays, EventsExecutor' in md

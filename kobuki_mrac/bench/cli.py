@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-``kobuki_mrac bench``: tracking, robustness, compute, latency and speed benchmarks.
+``kobuki_mrac bench``: tracking, robustness, compute, latency, speed and memory benchmarks.
 
 The command line (:func:`main`, what ``kobuki_mrac bench`` and ``python -m kobuki_mrac.bench``
 call): parse the options, run the selected sections (:func:`run_bench`), judge the targets,
@@ -26,11 +26,13 @@ import os
 import time
 
 from kobuki_mrac.bench.compute import run_compute
-from kobuki_mrac.bench.diagnosis import explain_latency, explain_lockstep, where_the_time_goes
+from kobuki_mrac.bench.diagnosis import (explain_latency, explain_lockstep, explain_memory,
+                                         where_the_time_goes)
 from kobuki_mrac.bench.identification import (identification_configs, run_identification,
                                               step_responses)
 from kobuki_mrac.bench.latency import run_latency
 from kobuki_mrac.bench.machine import machine_info
+from kobuki_mrac.bench.memory import run_memory
 from kobuki_mrac.bench.montecarlo import run_montecarlo
 from kobuki_mrac.bench.report import write_report
 from kobuki_mrac.bench.robustness import run_robustness
@@ -44,7 +46,7 @@ from kobuki_mrac.tools.common import default_run_dir, output_dir, UserError
 __all__ = ['SECTIONS', 'build_parser', 'run_bench', 'main']
 
 SECTIONS = ('tracking', 'robustness', 'montecarlo', 'identification', 'velocity', 'compute',
-            'latency', 'speed')
+            'latency', 'speed', 'memory')
 
 
 def build_parser():
@@ -73,6 +75,8 @@ def build_parser():
     p.add_argument('--latency-seconds', type=float, default=None, help='measured seconds')
     p.add_argument('--lockstep-seconds', type=float, default=None,
                    help='simulated seconds of the lockstep run')
+    p.add_argument('--memory-seconds', type=float, default=None,
+                   help='simulated seconds of lockstep before the second memory reading')
     p.add_argument('--domain-id', type=int, default=None, help='ROS_DOMAIN_ID of the ROS parts')
     p.add_argument('--seed', type=int, default=0, help='seed (noise and Monte-Carlo draws)')
     p.add_argument('--no-plots', action='store_true', help='skip the PNG figures')
@@ -151,10 +155,21 @@ def run_bench(a, log=print):
         except ImportError as exc:
             res['speed'] = run_speed(dur, 1 if q else 3, a.domain_id, lockstep=False, log=log)
             res['speed']['lockstep'] = {'available': False, 'reason': f'not available ({exc})'}
+    if 'memory' in sections:
+        secs = a.memory_seconds if a.memory_seconds is not None else (20.0 if q else 600.0)
+        try:
+            res['memory'] = run_memory(secs, 2.0, a.domain_id, log=log)
+        except ImportError as exc:
+            res['memory'] = {'error': f'not available ({exc})'}
+        except RuntimeError as exc:
+            res['memory'] = {'error': str(exc)}
+        if 'error' in res['memory']:
+            log(f'memory: {res["memory"]["error"]}')
     res['targets'] = evaluate_targets(res)
     res['where_the_time_goes'] = where_the_time_goes(res, res['targets'], q)
     explain_latency(res)
     explain_lockstep(res)
+    explain_memory(res)
     res['wall_time'] = time.perf_counter() - t_start
     return res
 

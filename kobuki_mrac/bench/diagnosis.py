@@ -12,18 +12,26 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Where the time goes: the code behind every missed speed target, profiled and explained."""
+"""
+Where the time goes: the code behind every missed speed target, profiled and explained.
+
+And where the memory goes for a missed memory target: the process's resident size by mapping
+against the bare node's (from the readings the memory section kept).
+"""
 
 from kobuki_mrac.app.simulation import simulate_supervised
 from kobuki_mrac.bench.compute import mrac_factory, step_loop
 from kobuki_mrac.bench.latency import latency_breakdown, run_latency
 from kobuki_mrac.bench.profiling import profile_top
 from kobuki_mrac.bench.ros import default_domain_id
-from kobuki_mrac.bench.speed import run_lockstep
+from kobuki_mrac.bench.speed import run_lockstep, run_ring
+from kobuki_mrac.bench.targets import (LATENCY_EVENTS_TARGETS, LATENCY_TARGET,
+                                       LOCKSTEP_PERIOD_TARGET)
 from kobuki_mrac.core.scenarios import get_scenario
 from kobuki_mrac.core.sim import SimConfig
 
-__all__ = ['where_the_time_goes', 'explain_latency', 'explain_lockstep']
+__all__ = ['where_the_time_goes', 'explain_latency', 'explain_lockstep', 'explain_memory',
+           'memory_breakdown']
 
 
 def where_the_time_goes(results, targets, quick=False):
@@ -42,7 +50,11 @@ def where_the_time_goes(results, targets, quick=False):
     Returns
     -------
     dict
-        Per missed target (``compute``, ``offline``, ``lockstep``) the top functions by own time.
+        Per missed target (``compute``, ``offline``, ``lockstep``) the top functions by own time;
+        for the lockstep period also ``lockstep_ring`` (the ring of relays profiled the same
+        way; both with ``per_period_us``, profiled time per control period or round); for
+        latency ``latency`` (:func:`latency_breakdown`) and ``latency_processes``; for memory
+        ``memory`` (:func:`memory_breakdown`).
 
     """
     missed = {t['target'] for t in targets if t['status'] == 'MISS'}
@@ -56,10 +68,16 @@ def where_the_time_goes(results, targets, quick=False):
         sc = get_scenario('kobuki-eight')
         out['offline'] = profile_top(lambda: simulate_supervised(
             sc, SimConfig(controller='mrac', duration=20.0)))
-    if 'lockstep chain real-time factor' in missed:
+    if 'lockstep chain real-time factor' in missed or any(
+            t.startswith(LOCKSTEP_PERIOD_TARGET) for t in missed):
         domain = default_domain_id()
-        out['lockstep'] = profile_top(lambda: run_lockstep(3.0 if quick else 10.0, domain))
-    if 'latency ratio chain / relays (median)' in missed:
+        secs = 3.0 if quick else 10.0
+        steps = int(round(secs / 0.02)) + 1
+        out['lockstep'] = dict(profile_top(lambda: run_lockstep(secs, domain)), periods=steps)
+        out['lockstep_ring'] = dict(profile_top(lambda: run_ring(steps, domain)), periods=steps)
+        for key in ('lockstep', 'lockstep_ring'):
+            out[key]['per_period_us'] = out[key]['total_s'] / steps * 1e6
+    if any(t in missed for t in (LATENCY_TARGET,) + LATENCY_EVENTS_TARGETS):
         try:
             out['latency'] = latency_breakdown(default_domain_id(), 200 if quick else 1000)
         except Exception as exc:  # diagnostics only: never lose the results over it
@@ -73,19 +91,87 @@ def where_the_time_goes(results, targets, quick=False):
                                             'values', 'processes': run['processes']}
             except Exception as exc:  # diagnostics only
                 out['latency_processes'] = {'error': f'{type(exc).__name__}: {exc}'}
+    if any(t.startswith('memory: ') and t.endswith('(VmRSS)') for t in missed):
+        out['memory'] = memory_breakdown(results.get('memory') or {}, missed)
     return out
+
+
+def memory_breakdown(mem, missed=None):
+    """
+    Where the memory goes: each process's resident size by mapping, against the bare node's.
+
+    Parameters
+    ----------
+    mem : dict
+        The memory section's results (:func:`kobuki_mrac.bench.memory.run_memory`).
+    missed : set of str, optional
+        Names of the missed targets: only their processes (default every process).
+
+    Returns
+    -------
+    dict
+        Per process: ``extra_mb`` (resident size over the bare node's at the end), ``modules``
+        and ``bare_modules`` (how many modules each imported), ``by_mapping`` (``mapping``,
+        ``rss_mb``, ``bare_mb``, ``extra_mb``, the largest differences first).
+
+    """
+    out = {}
+    for phase in ('nodes', 'bringup'):
+        ph = mem.get(phase)
+        if not ph:
+            continue
+        bare = {m['mapping']: m['rss_mb'] for m in ph['bare'].get('mappings', [])}
+        for name, d in ph['processes'].items():
+            what = 'kobuki_mrac bringup --lockstep' if phase == 'bringup' else f'{name} process'
+            if missed is not None and f'memory: {what} / bare rclpy node (VmRSS)' not in missed:
+                continue
+            rows = [{'mapping': m['mapping'], 'rss_mb': m['rss_mb'],
+                     'bare_mb': bare.get(m['mapping'], 0.0),
+                     'extra_mb': m['rss_mb'] - bare.get(m['mapping'], 0.0)}
+                    for m in d.get('mappings', [])]
+            out[name] = {'extra_mb': d['end']['rss_mb'] - ph['bare']['end']['rss_mb'],
+                         'modules': d.get('modules'),
+                         'bare_modules': (mem.get('bare') or {}).get('modules'),
+                         'by_mapping': sorted(rows, key=lambda r: -r['extra_mb'])}
+    return out
+
+
+def explain_memory(results):
+    """Add where the memory goes to the note of a missed memory target."""
+    br = (results.get('where_the_time_goes') or {}).get('memory')
+    if not br:
+        return
+    for t in results['targets']:
+        if not (t['target'].startswith('memory: ') and t['status'] == 'MISS'):
+            continue
+        for name, b in br.items():
+            what = 'kobuki_mrac bringup' if name == 'bringup' else f'{name} process'
+            if t['target'].startswith(f'memory: {what}'):
+                top = ', '.join(f'{r["mapping"]} +{r["extra_mb"]:.1f} MB'
+                                for r in b['by_mapping'][:3] if r['extra_mb'] > 0.05)
+                t['note'] += (f'. {b["extra_mb"]:.1f} MB over the bare node, by mapping: {top}; '
+                              f'{b["modules"]} modules imported against {b["bare_modules"]}')
 
 
 def explain_lockstep(results):
     """Add the profile's areas to the note of a missed lockstep target."""
-    prof = (results.get('where_the_time_goes') or {}).get('lockstep')
+    wt = results.get('where_the_time_goes') or {}
+    prof = wt.get('lockstep')
     if not prof or 'by_area' not in prof:
         return
     areas = ', '.join(f'{a["area"]} {a["share"] * 100:.0f} %' for a in prof['by_area'])
+    ring = wt.get('lockstep_ring') or {}
     for t in results['targets']:
         if t['target'].startswith('lockstep') and t['status'] == 'MISS':
-            t['note'] = (f'all four nodes and the trace recorder share one Python executor; '
-                         f'profile of a short run by area: {areas}')
+            note = (f'all four nodes and the trace recorder share one executor; profile of a '
+                    f'short run by area: {areas}')
+            if t['target'].startswith(LOCKSTEP_PERIOD_TARGET) and 'per_period_us' in ring:
+                ring_areas = ', '.join(f'{a["area"]} {a["share"] * 100:.0f} %'
+                                       for a in ring['by_area'][:4])
+                note = (f'{t["note"]}. Profiled (cProfile-inflated) per period: chain '
+                        f'{prof["per_period_us"]:.0f} us, ring {ring["per_period_us"]:.0f} us '
+                        f'({ring_areas}); chain ' + note)
+            t['note'] = note
 
 
 def explain_latency(results):
@@ -101,7 +187,8 @@ def explain_latency(results):
         'processes', {})
     busy = {k: v.get('busy_us_per_message') for k, v in procs.items()}
     for t in results['targets']:
-        if t['target'].startswith('latency ratio') and t['status'] == 'MISS':
+        if t['target'].startswith('latency ratio') and t['status'] == 'MISS' \
+                and 'In one process' not in t['note']:
             t['note'] += (f'. In one process the node callbacks on the path take '
                           f'{br["chain_us"]:.0f} us (kinematic_controller odom '
                           f'{cb["kinematic_controller odom"]:.0f}, mrac_compensator odom '

@@ -16,9 +16,11 @@
 Section ``latency``: odometry -> ``cmd_vel`` through the node executables and two bare relays.
 
 ``kinematic_controller`` and ``mrac_compensator`` (separate processes) against two relay
-processes (Odometry -> TwistStamped -> Twist, same QoS), measured interleaved in the same run;
-and, for a missed target, the nodes' callbacks timed in one process
-(:func:`latency_breakdown`).
+processes (Odometry -> TwistStamped -> Twist, same QoS) twice: on the executor the node processes
+spin on (:func:`kobuki_mrac.nodes.runner.make_executor`, the EventsExecutor: like for like) and on
+rclpy's default Python executor; all three paths measured interleaved in the same run. For a
+missed target, the nodes' callbacks timed in one process (:func:`latency_breakdown`) and every
+process profiled.
 """
 
 import os
@@ -60,13 +62,23 @@ def _stop(procs, timeout=5.0):
             p.wait()
 
 
+#: the relay pairs of a latency run: result key -> (namespace, KOBUKI_MRAC_RELAY_EXECUTOR)
+RELAYS = {'relay_events': ('/bench_relay_events', 'events'),
+          'relay': ('/bench_relay', 'default')}
+
+
 def _percentiles_ms(ns):
     if len(ns) == 0:
-        return {'n': 0, 'median_ms': None, 'p90_ms': None, 'mean_ms': None, 'max_ms': None}
+        return {'n': 0, 'median_ms': None, 'p90_ms': None, 'p99_ms': None, 'mean_ms': None,
+                'max_ms': None}
     ms = np.asarray(ns, dtype=float) / 1e6
     return {'n': int(ms.size), 'median_ms': float(np.median(ms)),
-            'p90_ms': float(np.percentile(ms, 90)), 'mean_ms': float(np.mean(ms)),
-            'max_ms': float(np.max(ms))}
+            'p90_ms': float(np.percentile(ms, 90)), 'p99_ms': float(np.percentile(ms, 99)),
+            'mean_ms': float(np.mean(ms)), 'max_ms': float(np.max(ms))}
+
+
+def _ratio(a, b):
+    return a / b if a is not None and b else None
 
 
 def run_latency(seconds=30.0, domain_id=None, rate=50.0, warmup=1.0, timeout=0.5,
@@ -74,11 +86,14 @@ def run_latency(seconds=30.0, domain_id=None, rate=50.0, warmup=1.0, timeout=0.5
     """
     Measure odometry -> ``cmd_vel`` through the node executables and through bare relays.
 
-    Four processes on their own ROS_DOMAIN_ID: ``kinematic_controller`` and
-    ``mrac_compensator`` in namespace ``/bench_chain``, the two relays in ``/bench_relay``.
-    This process drives both at ``rate``: each period it publishes one ``odom`` to one
+    Six processes on their own ROS_DOMAIN_ID: ``kinematic_controller`` and
+    ``mrac_compensator`` in namespace ``/bench_chain`` (they spin on
+    :func:`kobuki_mrac.nodes.runner.make_executor`, as every node executable), two relays on the
+    same executor in ``/bench_relay_events`` (``KOBUKI_MRAC_RELAY_EXECUTOR=events``) and two on
+    rclpy's default SingleThreadedExecutor in ``/bench_relay`` (:data:`RELAYS`). This process
+    drives the three paths at ``rate``: each period it publishes one ``odom`` to one
     namespace, waits for the one ``cmd_vel`` that answers it, then does the same for the
-    other (the order alternates). The chain is closed over a ``KobukiBase`` on ``kobuki-eight``
+    others (the order rotates). The chain is closed over a ``KobukiBase`` on ``kobuki-eight``
     (the reference samples are published ``0.2 s`` ahead on ``trajectory/reference``), so the
     controllers see a realistic run. The latency is from just before ``publish`` to the
     ``cmd_vel`` callback (``time.perf_counter_ns``).
@@ -99,15 +114,19 @@ def run_latency(seconds=30.0, domain_id=None, rate=50.0, warmup=1.0, timeout=0.5
         Wall-clock limit for discovery [s].
     profile_dir : str, optional
         Run every process under cProfile (:func:`profiled_node_main`) and summarize the
-        profiles (``processes``); the latencies of such a run are inflated by the profiler.
+        profiles (``processes``); the latencies of such a run are inflated by the profiler. The
+        profiled node processes spin on the EventsExecutor, as unprofiled.
     log : callable, optional
         Progress messages.
 
     Returns
     -------
     dict
-        ``chain`` and ``relay``: ``n``, ``median_ms``, ``p90_ms``, ``mean_ms``, ``max_ms``,
-        ``lost``; ``ratio`` (median chain / median relay), ``samples_ms`` of both.
+        ``chain``, ``relay_events`` (the relays on the nodes' executor) and ``relay`` (on the
+        default executor): ``n``, ``median_ms``, ``p90_ms``, ``p99_ms``, ``mean_ms``,
+        ``max_ms``, ``lost``; ``<key>_samples_ms`` of each; ``ratio``, ``ratio_p90``,
+        ``ratio_p99`` (chain / ``relay``) and ``ratio_events``, ``ratio_events_p90``,
+        ``ratio_events_p99`` (chain / ``relay_events``, like for like).
 
     """
     import rclpy
@@ -124,58 +143,61 @@ def run_latency(seconds=30.0, domain_id=None, rate=50.0, warmup=1.0, timeout=0.5
                PYTHONUNBUFFERED='1')
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     py = sys.executable
-    chain_ns, relay_ns = '/bench_chain', '/bench_relay'
-    targets = (('kinematic_controller', 'kobuki_mrac.nodes.kinematic_controller', chain_ns,
-                ['-p', 'scenario:=kobuki-eight']),
-               ('mrac_compensator', 'kobuki_mrac.nodes.mrac_compensator', chain_ns,
-                ['-p', 'scenario:=kobuki-eight']),
-               ('relay_odom', 'relay:odom', relay_ns, []),
-               ('relay_command', 'relay:command', relay_ns, []))
+    chain_ns = '/bench_chain'
+    namespaces = dict({'chain': chain_ns}, **{k: ns for k, (ns, _) in RELAYS.items()})
+    keys = tuple(namespaces)
+    targets = [('kinematic_controller', 'kobuki_mrac.nodes.kinematic_controller', chain_ns,
+                'events', ['-p', 'scenario:=kobuki-eight']),
+               ('mrac_compensator', 'kobuki_mrac.nodes.mrac_compensator', chain_ns, 'events',
+                ['-p', 'scenario:=kobuki-eight'])]
+    for key, (ns, kind) in RELAYS.items():
+        suffix = key[len('relay'):]
+        targets += [(f'relay_odom{suffix}', 'relay:odom', ns, kind, []),
+                    (f'relay_command{suffix}', 'relay:command', ns, kind, [])]
     cmds, prof_files = [], {}
-    for name, target, ns, extra in targets:
+    for name, target, ns, kind, extra in targets:
         ros = ['--ros-args', '-r', f'__ns:={ns}'] + extra
+        penv = dict(env)
+        penv.pop('KOBUKI_MRAC_RELAY_EXECUTOR', None)
+        if kind == 'events':
+            penv['KOBUKI_MRAC_RELAY_EXECUTOR'] = 'events'
         if profile_dir is not None:
             prof_files[name] = os.path.join(profile_dir, f'{name}.prof')
-            cmds.append([py, '-m', 'kobuki_mrac.bench', '--profile-node', target,
-                         prof_files[name]] + ros)
+            cmds.append(([py, '-m', 'kobuki_mrac.bench', '--profile-node', target,
+                          prof_files[name]] + ros, penv))
         elif target.startswith('relay:'):
-            cmds.append([py, '-m', 'kobuki_mrac.bench', '--relay', target[6:]] + ros)
+            cmds.append(([py, '-m', 'kobuki_mrac.bench', '--relay', target[6:]] + ros, penv))
         else:
-            cmds.append([py, '-m', target] + ros)
+            cmds.append(([py, '-m', target] + ros, penv))
     procs = []
     ctx = Context()
     node = executor = None
     try:
-        for c in cmds:
-            procs.append(_start(c, env))
+        for c, penv in cmds:
+            procs.append(_start(c, penv))
         rclpy.init(context=ctx, domain_id=domain)
         node = rclpy.create_node('bench_latency_driver', context=ctx)
         executor = SingleThreadedExecutor(context=ctx)
         executor.add_node(node)
-        rx = {'chain': [], 'relay': []}
+        rx = {key: [] for key in keys}
 
         def on_cmd(key):
             def cb(msg):
                 rx[key].append((time.perf_counter_ns(), msg.linear.x, msg.angular.z))
             return cb
-        pubs = {
-            'chain': node.create_publisher(Odometry, f'{chain_ns}/odom',
-                                           qos.qos_for(qos.ODOMETRY)),
-            'relay': node.create_publisher(Odometry, f'{relay_ns}/odom',
-                                           qos.qos_for(qos.ODOMETRY)),
-        }
+        pubs = {key: node.create_publisher(Odometry, f'{ns}/odom', qos.qos_for(qos.ODOMETRY))
+                for key, ns in namespaces.items()}
         ref_pub = node.create_publisher(Odometry, f'{chain_ns}/trajectory/reference',
                                         qos.qos_for(qos.REFERENCE))
         subs = {key: node.create_subscription(Twist, f'{ns}/cmd_vel', on_cmd(key),
                                               qos.qos_for(qos.COMMAND))
-                for key, ns in (('chain', chain_ns), ('relay', relay_ns))}
+                for key, ns in namespaces.items()}
         # discovery: every publisher sees its subscribers, every cmd_vel has its publisher
         deadline = time.monotonic() + connect_timeout
         while not (pubs['chain'].get_subscription_count() >= 2
-                   and pubs['relay'].get_subscription_count() >= 1
+                   and all(pubs[k].get_subscription_count() >= 1 for k in RELAYS)
                    and ref_pub.get_subscription_count() >= 1
-                   and subs['chain'].get_publisher_count() >= 1
-                   and subs['relay'].get_publisher_count() >= 1):
+                   and all(subs[k].get_publisher_count() >= 1 for k in keys)):
             dead = [p for p in procs if p.poll() is not None]
             if dead:
                 err = dead[0].stderr.read().decode(errors='replace').strip().splitlines()
@@ -197,8 +219,8 @@ def run_latency(seconds=30.0, domain_id=None, rate=50.0, warmup=1.0, timeout=0.5
         t0_ns = node.get_clock().now().nanoseconds
         period_ns = int(round(dt * 1e9))
         next_ref = 0
-        lat = {'chain': [], 'relay': []}
-        lost = {'chain': 0, 'relay': 0}
+        lat = {key: [] for key in keys}
+        lost = dict.fromkeys(keys, 0)
         n_warm = int(round(warmup * rate))
         n_total = n_warm + int(round(seconds * rate))
         wall0 = time.perf_counter()
@@ -224,7 +246,7 @@ def run_latency(seconds=30.0, domain_id=None, rate=50.0, warmup=1.0, timeout=0.5
                 next_ref += 1
             m = base.measure()
             odom = odometry_message(stamp, 'odom', 'base_footprint', m.x, m.y, m.yaw, m.v, m.w)
-            for key in (('chain', 'relay') if k % 2 == 0 else ('relay', 'chain')):
+            for key in keys[k % len(keys):] + keys[:k % len(keys)]:
                 got = measure(key, odom)
                 if got is None:
                     lost[key] += int(k >= n_warm)
@@ -259,16 +281,18 @@ def run_latency(seconds=30.0, domain_id=None, rate=50.0, warmup=1.0, timeout=0.5
                 out['processes'][name] = process_profile(path, n_total)
             except (OSError, TypeError, EOFError) as exc:
                 out['processes'][name] = {'error': f'no profile ({exc})'}
-    for key in ('chain', 'relay'):
+    for key in keys:
         out[key] = dict(_percentiles_ms(lat[key]), lost=lost[key])
         out[key + '_samples_ms'] = [x / 1e6 for x in lat[key]]
-    c, r = out['chain']['median_ms'], out['relay']['median_ms']
-    out['ratio'] = c / r if c is not None and r else None
-    c90, r90 = out['chain']['p90_ms'], out['relay']['p90_ms']
-    out['ratio_p90'] = c90 / r90 if c90 is not None and r90 else None
+    for suffix, key in (('', 'relay'), ('_events', 'relay_events')):
+        for q, stat in (('', 'median_ms'), ('_p90', 'p90_ms'), ('_p99', 'p99_ms')):
+            out[f'ratio{suffix}{q}'] = _ratio(out['chain'][stat], out[key][stat])
     if log:
-        log(f'latency: chain median {fmt(c, 3)} ms, relay median {fmt(r, 3)} ms, ratio '
-            f'{fmt(out["ratio"], 2)}')
+        log(f'latency: chain median {fmt(out["chain"]["median_ms"], 3)} ms; relays on the '
+            f'same executor {fmt(out["relay_events"]["median_ms"], 3)} ms (ratio '
+            f'{fmt(out["ratio_events"], 2)}, p99 {fmt(out["ratio_events_p99"], 2)}); on the '
+            f'default executor {fmt(out["relay"]["median_ms"], 3)} ms (ratio '
+            f'{fmt(out["ratio"], 2)})')
     return out
 
 

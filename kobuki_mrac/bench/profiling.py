@@ -44,9 +44,11 @@ def _area(filename, name):
 
 
 def _is_wait(filename, name):
-    # rclpy 7: '<built-in method rclpy._rclpy_pybind11.wait>' (older: WaitSet.wait)
+    # rclpy 7: '<built-in method rclpy._rclpy_pybind11.wait>' (older: WaitSet.wait); the
+    # EventsExecutor's C++ spin_once waits for the next event (its own time also holds the
+    # C++ take and dispatch: counted as waiting)
     return filename == '~' and 'rclpy' in name and (
-        name.endswith('.wait>') or 'WaitSet.wait' in name)
+        name.endswith(('.wait>', '.spin_once>')) or 'WaitSet.wait' in name)
 
 
 def _summary(stats, total, n):
@@ -97,8 +99,8 @@ def process_profile(path, messages):
     """
     Summarize a node process's profile: busy time per message and its areas.
 
-    Own time of the wait-set ``wait`` (the executor blocking for the next message) is idle
-    time, not cost; everything else is busy.
+    Own time of the wait-set ``wait`` (the executor blocking for the next message) and of the
+    EventsExecutor's C++ ``spin_once`` is idle time, not cost; everything else is busy.
 
     Parameters
     ----------

@@ -23,7 +23,7 @@ from kobuki_mrac.bench.text import fmt, fmt_value, md_table, mm
 from kobuki_mrac.bench.tracking import RECOVERY_ERROR
 from kobuki_mrac.tools.common import write_json
 
-__all__ = ['tracking_markdown', 'markdown_report', 'write_report']
+__all__ = ['tracking_markdown', 'memory_markdown', 'markdown_report', 'write_report']
 
 
 def tracking_markdown(rows):
@@ -187,14 +187,20 @@ def markdown_report(results):
             parts.append(f'Not measured: {lat["error"]}\n')
         else:
             parts.append(f'odom -> cmd_vel, {lat["rate_hz"]:g} Hz, {lat["seconds"]:g} s, '
-                         f'interleaved; ROS_DOMAIN_ID {lat["domain_id"]}. Ratio of the medians '
-                         f'{fmt(lat["ratio"], 2)} (p90: {fmt(lat["ratio_p90"], 2)}).\n')
-            parts.append(md_table(['path', 'n', 'lost', 'median [ms]', 'p90 [ms]',
+                         f'interleaved; ROS_DOMAIN_ID {lat["domain_id"]}. The node processes '
+                         'spin on the EventsExecutor; like for like (relays on it too): ratio '
+                         f'of the medians {fmt(lat.get("ratio_events"), 2)}, of the p99 '
+                         f'{fmt(lat.get("ratio_events_p99"), 2)}; relays on the default '
+                         f'executor: {fmt(lat["ratio"], 2)} (p99: '
+                         f'{fmt(lat.get("ratio_p99"), 2)}).\n')
+            paths = [('kinematic_controller + mrac_compensator', 'chain'),
+                     ('two bare relays, EventsExecutor', 'relay_events'),
+                     ('two bare relays, default executor', 'relay')]
+            parts.append(md_table(['path', 'n', 'lost', 'median [ms]', 'p90 [ms]', 'p99 [ms]',
                                    'mean [ms]', 'max [ms]'], [
                 (label, s['n'], s['lost'], fmt(s['median_ms']), fmt(s['p90_ms']),
-                 fmt(s['mean_ms']), fmt(s['max_ms']))
-                for label, s in (('kinematic_controller + mrac_compensator', lat['chain']),
-                                 ('two bare relays', lat['relay']))]))
+                 fmt(s.get('p99_ms')), fmt(s['mean_ms']), fmt(s['max_ms']))
+                for label, s in ((lb, lat[k]) for lb, k in paths if k in lat)]))
     speed = results.get('speed')
     if speed:
         parts.append('## Speed\n')
@@ -205,15 +211,35 @@ def markdown_report(results):
         if ls.get('available'):
             body.append(('lockstep node chain (kobuki-eight, mrac)', f'{ls["duration"]:g}',
                          fmt(ls['wall_time']), fmt(ls['real_time_factor'], 1)))
+            if 'ring' in ls:
+                parts.append(f'Lockstep control period {fmt(ls["period_us"], 0)} us against '
+                             f'{fmt(ls["ring_round_us"], 0)} us per round of three bare relays '
+                             f'in a ring on the same executor (before and after the chain: '
+                             + ', '.join(f'{r["round_us"]:.0f}' for r in ls['ring'])
+                             + f' us): {fmt(ls["period_ratio"], 2)} x.\n')
         else:
             body.append(('lockstep node chain', '', '', ls.get('reason', 'not available')))
         parts.append(md_table(['run', 'simulated [s]', 'wall [s]', 'real-time factor'], body))
+    mem = results.get('memory')
+    if mem:
+        parts.append('## Memory\n')
+        parts.append(memory_markdown(mem))
     wt = results.get('where_the_time_goes')
     if wt:
         parts.append('## Where the time goes (missed speed targets)\n')
         for key, prof in wt.items():
             if 'error' in prof:
                 parts.append(f'`{key}`: not profiled ({prof["error"]})\n')
+                continue
+            if key == 'memory':
+                for name, b in prof.items():
+                    parts.append(f'`memory` of {name}: {b["extra_mb"]:.1f} MB over the bare '
+                                 f'node, {b["modules"]} modules imported against '
+                                 f'{b["bare_modules"]}; resident size by mapping:\n')
+                    parts.append(md_table(['mapping', 'process [MB]', 'bare [MB]',
+                                           'extra [MB]'], [
+                        (r['mapping'], f'{r["rss_mb"]:.1f}', f'{r["bare_mb"]:.1f}',
+                         f'{r["extra_mb"]:+.1f}') for r in b['by_mapping']]))
                 continue
             if 'processes' in prof:
                 parts.append(f'`{key}`: each process of a latency run under cProfile, busy time '
@@ -241,6 +267,45 @@ def markdown_report(results):
             parts.append(md_table(['function', 'calls', 'own time [s]', 'share'], [
                 (f'`{t["function"]}`', t['calls'], f'{t["tottime_s"]:.3f}',
                  f'{t["share"] * 100:.1f} %') for t in prof['top']]))
+    return '\n'.join(parts)
+
+
+def memory_markdown(mem):
+    """
+    Format the memory section as Markdown.
+
+    Parameters
+    ----------
+    mem : dict
+        From :func:`kobuki_mrac.bench.memory.run_memory`.
+
+    Returns
+    -------
+    str
+        A paragraph and the table.
+
+    """
+    if 'error' in mem:
+        return f'Not measured: {mem["error"]}\n'
+    parts = [f'VmRSS [MB] after {mem["start_sim"]:g} s and after {mem["sim_seconds"]:g} s of '
+             'simulated lockstep running (`kobuki-eight`), against a bare rclpy node (one '
+             'publisher, one subscription, a 50 Hz timer) read at the same moment; every '
+             'process runs under `python -X importtime`, which lists its imports.\n']
+    body = []
+    for phase in ('nodes', 'bringup'):
+        ph = mem[phase]
+        b = ph['bare']
+        for name, d in ph['processes'].items():
+            body.append((name, fmt(d['start']['rss_mb'], 1), fmt(d['end']['rss_mb'], 1),
+                         fmt(d['end'].get('hwm_mb'), 1), fmt(d['ratio_start'], 2),
+                         fmt(d['ratio_end'], 2), d['modules'],
+                         ', '.join(d['tool_imports']) or 'none'))
+        body.append((f'bare node (beside {"the nodes" if phase == "nodes" else "bringup"})',
+                     fmt(b['start']['rss_mb'], 1), fmt(b['end']['rss_mb'], 1),
+                     fmt(b['end'].get('hwm_mb'), 1), '1', '1',
+                     mem['bare']['modules'], ', '.join(mem['bare']['tool_imports']) or 'none'))
+    parts.append(md_table(['process', 'after start', 'after the run', 'peak', 'ratio start',
+                           'ratio end', 'modules', 'tool imports'], body))
     return '\n'.join(parts)
 
 

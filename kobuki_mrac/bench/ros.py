@@ -18,15 +18,18 @@ The ROS side of the bench: its domain id, the bare relay nodes and the node proc
 The latency section starts its processes as ``python -m kobuki_mrac.bench --relay
 odom|command`` (:func:`relay_main`) and, profiled, ``python -m kobuki_mrac.bench --profile-node
 TARGET OUTFILE`` (:func:`profiled_node_main`); :mod:`kobuki_mrac.bench.__main__` dispatches
-them. rclpy and the message packages are imported only when a node is built.
+them. The lockstep comparison's ring of three bare relays (:func:`ring_node_classes`) runs in
+the bench's own process. rclpy and the message packages are imported only when a node is built.
 """
 
 import cProfile
 import os
 import signal
 import sys
+import time
 
-__all__ = ['default_domain_id', 'relay_node_class', 'relay_main', 'profiled_node_main']
+__all__ = ['default_domain_id', 'relay_node_class', 'ring_node_classes', 'relay_main',
+           'profiled_node_main']
 
 
 def default_domain_id():
@@ -77,6 +80,88 @@ def relay_node_class(kind):
     return {'odom': OdomRelay, 'command': CommandRelay}[kind]
 
 
+def ring_node_classes():
+    """
+    Return the three bare relays of a lockstep ring, with the message types of the chain.
+
+    ``odom`` (Odometry) -> ``kinematic/cmd_vel`` (TwistStamped) -> ``cmd_vel`` (TwistStamped)
+    -> ``odom``: one round is the three DDS hops of one lockstep control period (the base's
+    odometry to the kinematic controller, its command to the compensator, the compensator's
+    command back to the base), with the chain's QoS (command, and reliable odometry as the chain
+    overrides it in lockstep). The base relay counts the rounds, stops after ``warmup +
+    rounds`` and times the last ``rounds`` (``wall_time``, ``time.perf_counter``); ``kick``
+    sends the first message (imports rclpy).
+
+    Returns
+    -------
+    tuple of type
+        ``(RingBase, RingKinematic, RingCommand)``.
+
+    """
+    from geometry_msgs.msg import TwistStamped
+    from nav_msgs.msg import Odometry
+    from rclpy.node import Node
+
+    from kobuki_mrac.nodes import qos
+    command, odometry = qos.qos_for(qos.COMMAND), qos.qos_for(qos.ODOMETRY)
+
+    class RingBase(Node):
+        """Bare relay ``cmd_vel`` (TwistStamped) -> ``odom`` (Odometry), counting rounds."""
+
+        def __init__(self, rounds, warmup=0, **kwargs):
+            super().__init__(kwargs.pop('node_name', 'bench_ring_base'), **kwargs)
+            self.warmup = int(warmup)
+            self.rounds = self.warmup + int(rounds)
+            self.count = 0
+            self._t0 = None
+            self.wall_time = None
+            self._pub = self.create_publisher(Odometry, 'odom', odometry)
+            self.create_subscription(TwistStamped, 'cmd_vel', self._cb, command)
+
+        def kick(self):
+            """Send the first odometry message of the ring."""
+            self._pub.publish(Odometry())
+
+        def _cb(self, msg):
+            self.count += 1
+            if self.count == self.warmup:
+                self._t0 = time.perf_counter()
+            elif self.count == self.rounds:
+                self.wall_time = time.perf_counter() - self._t0
+            if self.count < self.rounds:
+                out = Odometry()
+                out.header = msg.header
+                out.twist.twist = msg.twist
+                self._pub.publish(out)
+
+    class RingKinematic(Node):
+        """Bare relay ``odom`` (Odometry) -> ``kinematic/cmd_vel`` (TwistStamped)."""
+
+        def __init__(self, **kwargs):
+            super().__init__(kwargs.pop('node_name', 'bench_ring_kinematic'), **kwargs)
+            self._pub = self.create_publisher(TwistStamped, 'kinematic/cmd_vel', command)
+            self.create_subscription(Odometry, 'odom', self._cb, odometry)
+
+        def _cb(self, msg):
+            out = TwistStamped()
+            out.header = msg.header
+            out.twist = msg.twist.twist
+            self._pub.publish(out)
+
+    class RingCommand(Node):
+        """Bare relay ``kinematic/cmd_vel`` -> ``cmd_vel`` (both TwistStamped)."""
+
+        def __init__(self, **kwargs):
+            super().__init__(kwargs.pop('node_name', 'bench_ring_command'), **kwargs)
+            self._pub = self.create_publisher(TwistStamped, 'cmd_vel', command)
+            self.create_subscription(TwistStamped, 'kinematic/cmd_vel', self._cb, command)
+
+        def _cb(self, msg):
+            self._pub.publish(msg)
+
+    return RingBase, RingKinematic, RingCommand
+
+
 def _run_node(cls, profile_path=None):
     """
     Spin one node until SIGINT or SIGTERM (optionally under cProfile, dumped at the end).
@@ -97,8 +182,10 @@ def _run_node(cls, profile_path=None):
     try:
         node = cls()
         if os.environ.get('KOBUKI_MRAC_RELAY_EXECUTOR') == 'events':
+            # the nodes' own executor (kobuki_mrac.nodes.runner.run spins every node process
+            # on it), for a like-for-like ratio
             from kobuki_mrac.nodes.runner import make_executor
-            executor = make_executor()  # the nodes' own executor, for a like-for-like ratio
+            executor = make_executor()
         else:
             executor = SingleThreadedExecutor()  # what a bare rclpy relay spins on
         executor.add_node(node)

@@ -12,21 +12,32 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Section ``speed``: real-time factors of the lockstep node chain and the offline simulator."""
+"""
+Section ``speed``: real-time factors of the lockstep node chain and the offline simulator.
+
+The lockstep chain's control period is set against its physical limit: one round of three bare
+relays in a ring (:func:`run_ring`) on the same executor in the same process, the three DDS hops
+of one period (odometry to the kinematic controller, its command to the compensator, the
+compensator's command to the base), measured before and after the chain in the same run.
+"""
 
 import os
 import time
+from types import SimpleNamespace
 
 import numpy as np
 
 from kobuki_mrac.app.simulation import simulate_supervised
-from kobuki_mrac.bench.ros import default_domain_id
+from kobuki_mrac.bench.ros import default_domain_id, ring_node_classes
 from kobuki_mrac.bench.text import fmt
 from kobuki_mrac.core.metrics import tracking_metrics
 from kobuki_mrac.core.scenarios import get_scenario
 from kobuki_mrac.core.sim import SimConfig
 
-__all__ = ['run_lockstep', 'run_speed']
+__all__ = ['run_lockstep', 'run_ring', 'run_speed']
+
+#: the lockstep chain's scenario (its plant is what the fake base uses by default: wheels)
+LOCKSTEP_SCENARIO = 'kobuki-eight'
 
 
 def run_lockstep(duration, domain):
@@ -39,7 +50,7 @@ def run_lockstep(duration, domain):
     ctx = Context()
     rclpy.init(context=ctx, domain_id=domain)
     try:
-        chain = build_chain('kobuki-eight', controller='mrac', seed=0, lockstep=True,
+        chain = build_chain(LOCKSTEP_SCENARIO, controller='mrac', seed=0, lockstep=True,
                             context=ctx)
         try:
             tr = run_chain(chain, duration)
@@ -48,6 +59,74 @@ def run_lockstep(duration, domain):
     finally:
         rclpy.try_shutdown(context=ctx)
     return tr
+
+
+def run_ring(rounds, domain, warmup=50, stall=1.0):
+    """
+    Time rounds of three bare relays in a ring, in this process, on the chain's executor.
+
+    The relays (:func:`kobuki_mrac.bench.ros.ring_node_classes`) spin on
+    :func:`kobuki_mrac.nodes.runner.make_executor` as :func:`run_chain` spins the lockstep
+    chain (``spin_once`` with a 0.05 s timeout), with the chain's message types and QoS: one
+    round is the physical limit of one lockstep control period.
+
+    Parameters
+    ----------
+    rounds : int
+        Timed rounds (after ``warmup``).
+    domain : int
+        ROS_DOMAIN_ID.
+    warmup : int
+        Rounds not counted at the start.
+    stall : float
+        A round not done within this [s] counts as a stall and the ring is kicked again.
+
+    Returns
+    -------
+    dict
+        ``rounds``, ``wall_time`` [s], ``round_us`` (wall time per round), ``stalls``.
+
+    """
+    import rclpy
+    from rclpy.context import Context
+
+    from kobuki_mrac.nodes.runner import make_executor
+    from kobuki_mrac.nodes.chain import wait_connected
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    nodes, executor = [], None
+    try:
+        base_cls, kin_cls, cmd_cls = ring_node_classes()
+        kw = {'context': ctx, 'namespace': '/bench_ring'}
+        base = base_cls(rounds, max(1, int(warmup)), **kw)
+        nodes = [base, kin_cls(**kw), cmd_cls(**kw)]
+        executor = make_executor(ctx)
+        for n in nodes:
+            executor.add_node(n)
+        # every publisher matched with its subscription (what wait_connected checks in a chain)
+        wait_connected(SimpleNamespace(nodes=nodes, base=None), executor, timeout=30.0)
+        stalls = 0
+        base.kick()
+        last, t_last = 0, time.monotonic()
+        while base.count < base.rounds:
+            executor.spin_once(timeout_sec=0.05)
+            now = time.monotonic()
+            if base.count != last:
+                last, t_last = base.count, now
+            elif now - t_last > stall:  # a lost message: the ring would wait forever
+                stalls += 1
+                base.kick()
+                t_last = now
+        wall = base.wall_time
+    finally:
+        if executor is not None:
+            executor.shutdown()
+        for n in nodes:
+            n.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    n = base.rounds - base.warmup
+    return {'rounds': n, 'wall_time': wall, 'round_us': wall / n * 1e6, 'stalls': stalls}
 
 
 def run_speed(lockstep_duration=60.0, offline_repeats=3, domain_id=None, lockstep=True,
@@ -72,7 +151,11 @@ def run_speed(lockstep_duration=60.0, offline_repeats=3, domain_id=None, lockste
     -------
     dict
         ``lockstep``: ``real_time_factor``, ``wall_time``, ``duration``, ``rows``,
-        ``lockstep_timeouts``, ``rms_position`` (or ``available: False`` and the reason);
+        ``lockstep_timeouts``, ``rms_position``, ``period_us`` (wall time of one control
+        period, ``dt / real_time_factor``), ``ring`` (:func:`run_ring` before and after the
+        chain, as many rounds as the chain has periods), ``ring_round_us`` (their mean) and
+        ``period_ratio`` (``period_us / ring_round_us``); or ``available: False`` and the
+        reason;
         ``offline``: ``real_time_factor`` (median), ``wall_times``, ``duration``.
 
     """
@@ -98,14 +181,24 @@ def run_speed(lockstep_duration=60.0, offline_repeats=3, domain_id=None, lockste
         out['lockstep'] = {'available': False, 'reason': f'not available ({exc})'}
         return out
     domain = default_domain_id() if domain_id is None else int(domain_id)
+    steps = int(round(lockstep_duration / sc.dt)) + 1
+    rings = [run_ring(steps, domain)]
     tr = run_lockstep(lockstep_duration, domain)
+    rings.append(run_ring(steps, domain))
     m = tr.meta
+    rtf = m.get('real_time_factor')
+    period = m['dt'] / rtf * 1e6 if rtf else None
+    ring = float(np.mean([r['round_us'] for r in rings]))
     window = (min(sc.window[0], lockstep_duration / 3.0), lockstep_duration)
-    out['lockstep'] = {'available': True, 'duration': lockstep_duration,
-                       'real_time_factor': m.get('real_time_factor'),
+    out['lockstep'] = {'available': True, 'scenario': LOCKSTEP_SCENARIO, 'plant': sc.plant,
+                       'duration': lockstep_duration, 'real_time_factor': rtf,
                        'wall_time': m.get('wall_time'), 'rows': len(tr),
                        'lockstep_timeouts': m.get('lockstep_timeouts'),
-                       'rms_position': tracking_metrics(tr, window)['rms_position']}
+                       'rms_position': tracking_metrics(tr, window)['rms_position'],
+                       'period_us': period, 'ring': rings, 'ring_round_us': ring,
+                       'period_ratio': period / ring if period is not None else None}
     if log:
-        log(f'lockstep chain: {fmt(m.get("real_time_factor"), 1)} x real time')
+        log(f'lockstep chain: {fmt(rtf, 1)} x real time, {fmt(period, 0)} us per control '
+            f'period; ring of three bare relays {fmt(ring, 0)} us per round (ratio '
+            f'{fmt(out["lockstep"]["period_ratio"], 2)})')
     return out

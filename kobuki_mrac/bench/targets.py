@@ -18,11 +18,13 @@ The targets of the bench: one table of goals keyed by id, and the judge of the r
 Every target is PASS, MISS (with a note saying why) or n/a (not measured).
 """
 
+from kobuki_mrac.bench.memory import TOOL_IMPORTS
 from kobuki_mrac.bench.simulation import ZERO_RMS
 from kobuki_mrac.bench.text import fmt, mm
 from kobuki_mrac.bench.tracking import RECOVERY_ERROR
 
-__all__ = ['TARGETS', 'BASELINES', 'evaluate_targets']
+__all__ = ['TARGETS', 'BASELINES', 'LATENCY_TARGET', 'LATENCY_EVENTS_TARGETS',
+           'LOCKSTEP_PERIOD_TARGET', 'evaluate_targets']
 
 #: what the MRAC must beat on every kobuki-* scenario (mrac_dfl is ours, not a baseline)
 BASELINES = ('kinematic', 'fixed', 'martins')
@@ -41,11 +43,23 @@ TARGETS = {
     'mc_wall_s': 60.0,  # wall time of the wheel-plant Monte-Carlo [s] (<=)
     # compute, latency, speed
     'step_median_us': 100.0,  # core step (kinematic + MRAC + RLS) median [us] (<=)
-    'latency_ratio': 1.3,  # odom -> cmd_vel, chain / bare relays, median (<=)
+    'latency_ratio': 1.3,  # odom -> cmd_vel, chain / bare relays, default executor, median (<=)
+    'latency_ratio_events': 1.1,  # the same, relays on the nodes' executor, median and p99 (<=)
     'lockstep_rtf': 20.0,  # lockstep node chain real-time factor (>=)
+    'lockstep_period_ratio': 1.2,  # lockstep control period / round of a 3-relay ring (<=)
     'offline_rtf_wheels': 200.0,  # offline simulator real-time factor, wheel plant (>=)
     'offline_rtf_theta': 500.0,  # offline simulator real-time factor, theta plant (>=)
+    # memory: resident size against a bare rclpy node started the same way
+    'memory_node_ratio': 1.3,  # each node process, after start and after the run (<=)
+    'memory_bringup_ratio': 1.5,  # the one-process bringup, after start and after the run (<=)
 }
+
+#: the target names of the latency section: the default executor's, then like for like
+LATENCY_TARGET = 'latency ratio chain / relays on the default executor (median)'
+LATENCY_EVENTS_TARGETS = ('latency ratio chain / relays on the same executor (median)',
+                          'latency ratio chain / relays on the same executor (p99)')
+#: the target name of the lockstep period
+LOCKSTEP_PERIOD_TARGET = 'lockstep control period / one round of three bare relays in a ring'
 
 
 def _target(name, value, target, ok, note=''):
@@ -188,19 +202,24 @@ def evaluate_targets(results):
                            f'<= {goal:g}', med <= goal, note))
     lat = results.get('latency')
     if lat:
-        if 'error' in lat:
-            out.append(_target('latency ratio chain / relays (median)', None,
-                               f'<= {TARGETS["latency_ratio"]}', None, lat['error']))
-        else:
-            ratio = lat['ratio']
-            goal = TARGETS['latency_ratio']
+        rows = [(LATENCY_EVENTS_TARGETS[0], 'ratio_events', 'relay_events', 'median_ms',
+                 'latency_ratio_events'),
+                (LATENCY_EVENTS_TARGETS[1], 'ratio_events_p99', 'relay_events', 'p99_ms',
+                 'latency_ratio_events'),
+                (LATENCY_TARGET, 'ratio', 'relay', 'median_ms', 'latency_ratio')]
+        for name, key, relay, stat, goal_id in rows:
+            goal = TARGETS[goal_id]
+            if 'error' in lat:
+                out.append(_target(name, None, f'<= {goal}', None, lat['error']))
+                continue
+            ratio = lat.get(key)
             note = ''
             if ratio is not None and ratio > goal:
-                extra = lat['chain']['median_ms'] - lat['relay']['median_ms']
-                note = (f'the chain adds {extra:.3f} ms per message over two bare relays; '
-                        'see where_the_time_goes.latency')
-            out.append(_target('latency ratio chain / relays (median)', ratio, f'<= {goal}',
-                               None if ratio is None else ratio <= goal, note))
+                extra = lat['chain'][stat] - lat[relay][stat]
+                note = (f'the chain adds {extra:.3f} ms per message over two bare relays '
+                        f'({stat[:-3]}); see where_the_time_goes.latency')
+            out.append(_target(name, ratio, f'<= {goal}', None if ratio is None else
+                               ratio <= goal, note))
     speed = results.get('speed')
     if speed:
         ls = speed.get('lockstep', {})
@@ -213,10 +232,50 @@ def evaluate_targets(results):
         else:
             out.append(_target('lockstep chain real-time factor', None, f'>= {goal:g}', None,
                                ls.get('reason', 'not available')))
+        goal = TARGETS['lockstep_period_ratio']
+        ratio = ls.get('period_ratio') if ls.get('available') else None
+        name = f'{LOCKSTEP_PERIOD_TARGET} ({ls.get("plant", "wheels")} plant)'
+        note = ls.get('reason', 'not available') if not ls.get('available') else ''
+        if ratio is not None and ratio > goal:
+            note = (f'{ls["period_us"]:.0f} us per control period against '
+                    f'{ls["ring_round_us"]:.0f} us per round; see where_the_time_goes.lockstep')
+        out.append(_target(name, ratio, f'<= {goal:g}', None if ratio is None else
+                           ratio <= goal, note))
         for plant in ('wheels', 'theta'):
             goal = TARGETS[f'offline_rtf_{plant}']
             off = speed['offline'][plant]['real_time_factor']
             out.append(_target(f'offline simulator real-time factor ({plant} plant)', off,
                                f'>= {goal:g}', off >= goal,
                                '' if off >= goal else 'see where_the_time_goes.offline'))
+    out.extend(_memory_targets(results.get('memory')))
+    return out
+
+
+def _memory_targets(mem):
+    """Judge the memory section: each node process, the bringup, the tools' imports."""
+    if not mem:
+        return []
+    if 'error' in mem:
+        return [_target('memory: node processes / bare rclpy node (VmRSS)', None,
+                        f'<= {TARGETS["memory_node_ratio"]:g}', None, mem['error'])]
+    out = []
+    loaded = {}
+    for phase, goal_id in (('nodes', 'memory_node_ratio'), ('bringup', 'memory_bringup_ratio')):
+        goal = TARGETS[goal_id]
+        sim = mem[phase]['sim_time']
+        for name, d in mem[phase]['processes'].items():
+            ratio = max(d['ratio_start'], d['ratio_end'])
+            what = 'kobuki_mrac bringup --lockstep' if phase == 'bringup' else f'{name} process'
+            note = (f'{d["start"]["rss_mb"]:.1f} MB ({d["ratio_start"]:.2f} x) after start, '
+                    f'{d["end"]["rss_mb"]:.1f} MB ({d["ratio_end"]:.2f} x) after '
+                    f'{fmt(sim["end"], 0)} s of lockstep')
+            if ratio > goal:
+                note += '; see where_the_time_goes.memory'
+            out.append(_target(f'memory: {what} / bare rclpy node (VmRSS)', ratio,
+                               f'<= {goal:g}', ratio <= goal, note))
+            if phase == 'nodes' and d['tool_imports']:
+                loaded[name] = d['tool_imports']
+    note = '; '.join(f'{n}: {", ".join(m)}' for n, m in loaded.items())
+    out.append(_target('memory: node processes that loaded ' + ', '.join(TOOL_IMPORTS),
+                       len(loaded), '0', not loaded, note))
     return out
