@@ -179,7 +179,12 @@ def _tool_imports(mods):
 
 
 class _ClockWatch:
-    """This process's view of ``/clock``: the simulated seconds since the first message."""
+    """
+    This process's view of ``/clock``: the simulated seconds of the lockstep run.
+
+    Counted from the base's first lockstep step (``LOCKSTEP_START``), not from the first message
+    seen here: under load this process may discover the clock's publisher late.
+    """
 
     def __init__(self, domain):
         import rclpy
@@ -188,29 +193,24 @@ class _ClockWatch:
         from rosgraph_msgs.msg import Clock
 
         from kobuki_mrac.nodes import qos
+        from kobuki_mrac.nodes.fake_kobuki import LOCKSTEP_START
+        self._start = LOCKSTEP_START * 1e-9
         self._rclpy = rclpy
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain)
         self.node = rclpy.create_node('bench_memory_clock', context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
-        self.first = self.last = None
+        self.last = None
         self.node.create_subscription(Clock, '/clock', self._cb, qos.qos_for(qos.CLOCK))
 
     def _cb(self, msg):
-        t = msg.clock.sec + msg.clock.nanosec * 1e-9
-        if self.first is None or t < self.last:  # a new run (or the previous one's last)
-            self.first = t
-        self.last = t
+        self.last = msg.clock.sec + msg.clock.nanosec * 1e-9
 
     @property
     def elapsed(self):
-        """Return the simulated seconds since the first ``/clock`` (None before it)."""
-        return None if self.first is None else self.last - self.first
-
-    def reset(self):
-        """Forget the clock seen so far (the next run starts its own)."""
-        self.first = self.last = None
+        """Return the simulated seconds since the first lockstep step (None before a clock)."""
+        return None if self.last is None else self.last - self._start
 
     def wait(self, sim_seconds, deadline, procs):
         """Spin until ``sim_seconds`` of simulated time or the wall ``deadline``; check procs."""
@@ -350,8 +350,10 @@ def run_memory(sim_seconds=600.0, start_sim=2.0, domain_id=None, wall_limit=None
                 log(f'memory: four node processes in lockstep for {sim_seconds:g} s simulated')
             out['nodes'] = _measure_phase(watch, nodes, bare, start_sim, sim_seconds, limit)
             _stop([p for p, _ in nodes.values()])
-            watch.reset()
-            margin = max(10.0, 0.1 * sim_seconds)  # still running at the second reading
+            watch.close()  # a new subscription: none of the first run's clock is queued
+            watch = None
+            watch = _ClockWatch(domain)
+            margin = max(30.0, 0.1 * sim_seconds)  # still running at the second reading
             cmd = py + ['-c', 'import sys; from kobuki_mrac.cli import main; '
                         'sys.exit(main(sys.argv[1:]))', 'bringup', '--scenario',
                         'kobuki-eight', '--lockstep', '--duration', f'{sim_seconds + margin:g}',
