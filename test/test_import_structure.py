@@ -37,7 +37,7 @@ CLI_ALLOWLIST = set()
 BENCH = 'kobuki_mrac.bench'
 #: what the bench (a tool) may import: the layers below it, and itself
 BENCH_MAY_IMPORT = ('kobuki_mrac.core', 'kobuki_mrac.app', 'kobuki_mrac.nodes', 'kobuki_mrac.bag',
-                    'kobuki_mrac.tools', BENCH)
+                    'kobuki_mrac.tools', 'kobuki_mrac.presets', BENCH)
 APP = 'kobuki_mrac.app'
 NODES = 'kobuki_mrac.nodes'
 #: the tools: bag I/O and identification, replay, gain tuning, bench, bringup, calibration, plots

@@ -48,6 +48,13 @@ def test_node_module_loads_no_tool_library(module):
     assert not loaded & set(TOOLS_ONLY), sorted(loaded & set(TOOLS_ONLY))
 
 
+def test_the_cli_loads_no_tool_library_before_a_tool_runs():
+    # kobuki_mrac bringup runs the nodes in the CLI's process: the CLI and its helpers
+    # (tools.common imports kobuki_mrac.bag.errors) must not load the bag libraries
+    loaded = _loaded('kobuki_mrac.cli')
+    assert not loaded & set(TOOLS_ONLY), sorted(loaded & set(TOOLS_ONLY))
+
+
 def test_the_check_sees_a_tool_library():
     # the same probe on a tool module reports scipy: the test above can fail
     assert 'scipy' in _loaded('kobuki_mrac.bag.identify')

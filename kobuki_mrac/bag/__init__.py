@@ -15,29 +15,34 @@
 """
 Bag input and output: read command and odometry series, align them, record bags.
 
-ROS-free: only ``rosbags`` (and numpy, PyYAML) are used; no ``rclpy``.
+ROS-free: only ``rosbags`` (and numpy, PyYAML) are used; no ``rclpy``. The names below
+are loaded on first use.
 """
 
-from kobuki_mrac.bag.align import align_zoh
-from kobuki_mrac.bag.align import AlignedSeries
-from kobuki_mrac.bag.align import CMD_TIMEOUT
-from kobuki_mrac.bag.clock import ClockOffset
-from kobuki_mrac.bag.errors import BagError
-from kobuki_mrac.bag.reader import BagSource
-from kobuki_mrac.bag.reader import open_bag
-from kobuki_mrac.bag.series import BagSeries
-from kobuki_mrac.bag.series import read_series
-from kobuki_mrac.bag.series import TopicStats
-from kobuki_mrac.bag.topics import select_topic
-from kobuki_mrac.bag.topics import TopicChoice
-from kobuki_mrac.bag.writer import BagRecorder
-from kobuki_mrac.bag.writer import make_header
-from kobuki_mrac.bag.writer import make_odometry
-from kobuki_mrac.bag.writer import make_quaternion
-from kobuki_mrac.bag.writer import make_time
-from kobuki_mrac.bag.writer import make_twist
-from kobuki_mrac.bag.writer import make_twist_stamped
-from kobuki_mrac.bag.writer import write_series_bag
+#: where each name of the package lives; loaded on first use (PEP 562), so that importing one
+#: submodule (``kobuki_mrac.bag.errors`` from the CLI's helpers) does not load rosbags
+_NAMES = {
+    'align_zoh': 'kobuki_mrac.bag.align',
+    'AlignedSeries': 'kobuki_mrac.bag.align',
+    'CMD_TIMEOUT': 'kobuki_mrac.bag.align',
+    'ClockOffset': 'kobuki_mrac.bag.clock',
+    'BagError': 'kobuki_mrac.bag.errors',
+    'BagSource': 'kobuki_mrac.bag.reader',
+    'open_bag': 'kobuki_mrac.bag.reader',
+    'BagSeries': 'kobuki_mrac.bag.series',
+    'read_series': 'kobuki_mrac.bag.series',
+    'TopicStats': 'kobuki_mrac.bag.series',
+    'select_topic': 'kobuki_mrac.bag.topics',
+    'TopicChoice': 'kobuki_mrac.bag.topics',
+    'BagRecorder': 'kobuki_mrac.bag.writer',
+    'make_header': 'kobuki_mrac.bag.writer',
+    'make_odometry': 'kobuki_mrac.bag.writer',
+    'make_quaternion': 'kobuki_mrac.bag.writer',
+    'make_time': 'kobuki_mrac.bag.writer',
+    'make_twist': 'kobuki_mrac.bag.writer',
+    'make_twist_stamped': 'kobuki_mrac.bag.writer',
+    'write_series_bag': 'kobuki_mrac.bag.writer',
+}
 
 __all__ = [
     'BagError', 'BagSource', 'BagSeries', 'TopicChoice', 'TopicStats', 'ClockOffset',
@@ -45,3 +50,14 @@ __all__ = [
     'BagRecorder', 'make_time', 'make_header', 'make_twist', 'make_twist_stamped',
     'make_quaternion', 'make_odometry', 'write_series_bag',
 ]
+
+
+def __getattr__(name):
+    """Load a name of the package from its module on first use."""
+    module = _NAMES.get(name)
+    if module is None:
+        raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
+    import importlib
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
