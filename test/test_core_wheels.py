@@ -127,7 +127,7 @@ def test_held_command_reaches_the_command(floor_name, mass):
     """
     Check that a held 0.3 m/s and a held 1.5 rad/s are reached once the PID integral has acted.
 
-    Mean of the true speed over [5, 6] s within 0.5 % of the command (the brief's 1 %
+    Mean of the true speed over [5, 6] s within 0.5 % of the command (a 1 % requirement
     tightened; measured -0.21 % to -0.33 % over both floors and payloads, both channels), the
     other channel near 0 (|v| < 5 mm/s, |w| < 0.01 rad/s; measured <= 4.2 mm/s and 1e-12).
     Without the integral (I = 0) the error is 22-28 % (measured), so the bound needs it.

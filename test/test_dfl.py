@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-Tests of the dynamic feedback linearization controller (kobuki_mrac.core.dfl, issue 7).
+Tests of the dynamic feedback linearization controller (kobuki_mrac.core.dfl).
 
 The plant is the unicycle of eq. (3.2) driven by the command held over each control period
 (zero-order hold, integrated with RK4), i.e. a base that executes its command perfectly.

@@ -16,8 +16,8 @@
 Trajectory tracking by dynamic feedback linearization (the ``dfl`` kinematic controller).
 
 Oriolo, De Luca, Vendittelli, "WMR control via dynamic feedback linearization: design,
-implementation, and experimental validation", IEEE TCST 10(6), 2002 (the paper's "future work",
-NOTES.md). The unicycle ``x' = v cos(yaw)``, ``y' = v sin(yaw)``, ``yaw' = w`` is extended with
+implementation, and experimental validation", IEEE TCST 10(6), 2002 (the paper's "future
+work"). The unicycle ``x' = v cos(yaw)``, ``y' = v sin(yaw)``, ``yaw' = w`` is extended with
 one integrator, the compensator state ``xi`` (the linear velocity made a state)::
 
     xi' = u1 cos(yaw) + u2 sin(yaw),    v = xi,    w = (u2 cos(yaw) - u1 sin(yaw)) / xi

@@ -21,8 +21,9 @@ Tracking error, eq. (4.1), in the robot frame::
     e2 = -sin(yaw) (x_r - x) + cos(yaw) (y_r - y)
     e3 = wrap(yaw_r - yaw)
 
-Velocity law, eq. (4.2) with the feedback of eq. (4.3) and the sign corrected (NOTES.md: the
-printed ``-k2 u_r1 e2`` is dimensionally wrong; this is Canudas de Wit et al. 1993)::
+Velocity law, eq. (4.2) with the feedback of eq. (4.3) and the sign corrected (the printed
+``-k2 u_r1 e2`` is dimensionally wrong, doc/paper_errata.md; this is Canudas de Wit et al.
+1993)::
 
     v_c = v_r cos(e3) + k1 e1
     w_c = w_r + k2 sign(v_r) e2 + k3 e3 = w_r + b v_r e2 + k3 e3

@@ -166,8 +166,8 @@ class Theta:
 def _theta_sets():
     # A function, not a module-level dict: no mutable module state.
     return {
-        # ASSUMPTION until identified on a real Kobuki (NOTES.md: no theta has been published
-        # for it): 0.25 s time constants, unity DC gains, centre of mass on the axle. Identify
+        # ASSUMPTION until identified on a real Kobuki (no theta has been published for it):
+        # 0.25 s time constants, unity DC gains, centre of mass on the axle. Identify
         # yours with `kobuki_mrac tune BAG`.
         'kobuki_nominal': Theta(0.25, 0.25, 0.0, 1.0, 0.0, 1.0),
         # Pioneer 3-DX, identified by Martins et al. 2008 (Control Engineering Practice 16).
@@ -533,8 +533,8 @@ def equilibria(theta):
 
     The origin always is one. When ``-theta4 theta6 / (theta3 theta5) > 0`` two more exist at
     ``v = -theta6 / theta5``, ``w = +-sqrt(-theta4 theta6 / (theta3 theta5))``; the paper's
-    ``v = -theta6 / theta2`` is a typo (NOTES.md). For a Kobuki (theta3, theta5 ~ 0) they lie far
-    outside the operating range.
+    ``v = -theta6 / theta2`` is a typo (doc/paper_errata.md). For a Kobuki (theta3, theta5 ~ 0)
+    they lie far outside the operating range.
 
     Parameters
     ----------
@@ -562,8 +562,8 @@ def sdc_matrices(x, theta):
     """
     State-dependent coefficient form ``f(x) = A(x) x`` and input matrix ``B``.
 
-    Our decision on the paper's open point (NOTES.md, "linearize at the origin or at the
-    operating point"): the drift of the velocity dynamics factors exactly as
+    Our decision on a point the paper leaves open ("linearize at the origin or at the operating
+    point", doc/paper_errata.md): the drift of the velocity dynamics factors exactly as
 
         A(x) = [[-theta4 / theta1,  theta3 w / theta1],
                 [-theta5 w / theta2, -theta6 / theta2]],   B = diag(1 / theta1, 1 / theta2),

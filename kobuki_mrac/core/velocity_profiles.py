@@ -36,7 +36,7 @@ Metric: RMS over the profile of ``measured(t) - requested(t - delay)`` for v and
 separately, ``delay`` = the base's one-packet command delay (the request in force one packet
 earlier: no controller can undo the transport delay). ``measured`` is what the base reports
 (encoder and gyro odometry with :meth:`BaseEffects.kobuki`), so the encoder quantization and
-the gyro noise are in both numbers. Targets (issue 12): MRAC / pass-through <= 0.3 on every
+the gyro noise are in both numbers. Targets: MRAC / pass-through <= 0.3 on every
 profile with a 5 kg payload (theta1 x 2.4, theta2 x 2.0: :data:`scenarios.PAYLOAD_FACTORS`),
 <= 0.5 without, and never > 1. A channel that is never requested (w on ``stop-and-go``, v on
 ``rotate-in-place``) has only noise and coupling to follow: it is judged by the "never worse"
