@@ -46,6 +46,8 @@ import argparse
 import os
 import time
 
+from kobuki_mrac.app import topics
+
 __all__ = ['main', 'demo', 'run', 'parameters', 'make_bag_tap', 'RECORDED_TOPICS',
            'FLAG_DEFAULTS']
 
@@ -55,17 +57,17 @@ FLAG_DEFAULTS = {'scenario': 'kobuki-eight', 'controller': 'mrac',
 
 #: topics written by ``--record``: name -> message type (``cmd_vel`` as the chain publishes it)
 RECORDED_TOPICS = {
-    'odom': 'nav_msgs/msg/Odometry',
-    'cmd_vel': 'geometry_msgs/msg/Twist',
-    'trajectory/reference': 'nav_msgs/msg/Odometry',
-    'kinematic/cmd_vel': 'geometry_msgs/msg/TwistStamped',
-    'kinematic/tracking_error': 'geometry_msgs/msg/Vector3Stamped',
-    'mrac/reference_model': 'geometry_msgs/msg/TwistStamped',
-    'mrac/theta_hat': 'std_msgs/msg/Float64MultiArray',
-    'mrac/theta_c': 'std_msgs/msg/Float64MultiArray',
-    'mrac/status': 'std_msgs/msg/Float64MultiArray',
-    'fake_kobuki/ground_truth': 'nav_msgs/msg/Odometry',
-    'joint_states': 'sensor_msgs/msg/JointState',
+    topics.ODOM: 'nav_msgs/msg/Odometry',
+    topics.CMD_VEL: 'geometry_msgs/msg/Twist',
+    topics.REFERENCE: 'nav_msgs/msg/Odometry',
+    topics.KINEMATIC_CMD_VEL: 'geometry_msgs/msg/TwistStamped',
+    topics.TRACKING_ERROR: 'geometry_msgs/msg/Vector3Stamped',
+    topics.REFERENCE_MODEL: 'geometry_msgs/msg/TwistStamped',
+    topics.THETA_HAT: 'std_msgs/msg/Float64MultiArray',
+    topics.THETA_C: 'std_msgs/msg/Float64MultiArray',
+    topics.STATUS: 'std_msgs/msg/Float64MultiArray',
+    topics.GROUND_TRUTH: 'nav_msgs/msg/Odometry',
+    topics.JOINT_STATES: 'sensor_msgs/msg/JointState',
 }
 
 
@@ -95,7 +97,8 @@ def make_bag_tap(recorder, stamped, **kwargs):
 
     """
     from rclpy.node import Node
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    from kobuki_mrac.nodes.qos import record_qos
 
     class BagTap(Node):
         """Subscribe every chain topic raw and write the CDR bytes."""
@@ -103,18 +106,12 @@ def make_bag_tap(recorder, stamped, **kwargs):
         def __init__(self):
             kwargs.setdefault('node_name', 'bag_tap')
             super().__init__(**kwargs)
-            q = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000,
-                           reliability=ReliabilityPolicy.RELIABLE)
             for topic, mtype in RECORDED_TOPICS.items():
-                if topic == 'cmd_vel' and stamped:
+                if topic == topics.CMD_VEL and stamped:
                     mtype = 'geometry_msgs/msg/TwistStamped'
                 recorder.add_topic(topic, mtype)
-                qos = q
-                if topic == 'trajectory/reference':
-                    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000,
-                                     reliability=ReliabilityPolicy.RELIABLE,
-                                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
-                self.create_subscription(_import_type(mtype), topic, self._writer(topic), qos,
+                self.create_subscription(_import_type(mtype), topic, self._writer(topic),
+                                         record_qos(latched=topic == topics.REFERENCE),
                                          raw=True)
 
         def _writer(self, topic):

@@ -53,6 +53,7 @@ import os
 import sys
 import time
 
+from kobuki_mrac.app import topics
 from kobuki_mrac.app.calibration import r2, refusal, twin_free_run
 from kobuki_mrac.app.excitation import ExcitationPlanner, ExcitationPolicy, Geofence
 
@@ -95,7 +96,8 @@ def identify_run(bag, end=None, source=''):
     from kobuki_mrac.bag import tune
     from kobuki_mrac.bag.identify import identify
     from kobuki_mrac.bag.series import read_series
-    series = read_series(bag, cmd_topic='/cmd_vel', odom_topic='/odom', end=end)
+    series = read_series(bag, cmd_topic='/' + topics.CMD_VEL, odom_topic='/' + topics.ODOM,
+                         end=end)
     ident = identify(series, delay='auto', timeout='auto')
     packets = int(round(ident.delay / PACKET))
     return ident, tune.params_yaml(ident.theta, packets, source), packets
@@ -153,9 +155,10 @@ def _make_node(policy, recorder, odom_timeout, stamped, progress, context, sim_t
             self._tail_until = None
             self._last_rx = None
             self._next_progress = 0.0
-            self._pub = self.create_publisher(TwistStamped if stamped else Twist, 'cmd_vel',
+            self._pub = self.create_publisher(TwistStamped if stamped else Twist, topics.CMD_VEL,
                                               qos.qos_for(qos.COMMAND))
-            self.create_subscription(Odometry, 'odom', self._on_odom, qos.qos_for(qos.ODOMETRY))
+            self.create_subscription(Odometry, topics.ODOM, self._on_odom,
+                                     qos.qos_for(qos.ODOMETRY))
             self.create_timer(0.02, self._watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
         def matched(self):
@@ -283,8 +286,8 @@ def _drive(opts, policy, bag_path, progress, observe=None):
             if opts.fake == 'lockstep':
                 # start once both directions are matched: no message lost to discovery
                 fake = nodes[1]
-                while not (driver.matched() and fake.count_subscribers('odom') >= 1
-                           and fake.count_publishers('cmd_vel') >= 1):
+                while not (driver.matched() and fake.count_subscribers(topics.ODOM) >= 1
+                           and fake.count_publishers(topics.CMD_VEL) >= 1):
                     ex.spin_once(timeout_sec=0.01)
                     if time.monotonic() - t_start > _FIRST_ODOM_TIMEOUT:
                         raise RuntimeError('in-process fake_kobuki not connected')
@@ -467,8 +470,8 @@ def build_parser():
                    help='fraction of the run held out for the fit check (0.3)')
     p.add_argument('--odom-timeout', type=float, default=0.3,
                    help='stop when the odometry is older than this, wall clock [s] (0.3)')
-    p.add_argument('--odom-topic', default='odom', help='odometry topic (odom)')
-    p.add_argument('--cmd-topic', default='cmd_vel',
+    p.add_argument('--odom-topic', default=topics.ODOM, help='odometry topic (odom)')
+    p.add_argument('--cmd-topic', default=topics.CMD_VEL,
                    help='command topic (cmd_vel; kobuki_node: commands/velocity)')
     p.add_argument('--stamped', action='store_true', help='publish TwistStamped')
     p.add_argument('--fake', choices=('lockstep', 'realtime'), default=None,

@@ -29,6 +29,7 @@ nodes and the tools import it.
 - :mod:`.fake_base`: the fake base's covariances and wheel joints.
 - :mod:`.guard` (input checks), :mod:`.sync` (stamp matching), :mod:`.telemetry` (counters,
   log lines, rejection tallies): shared by the loops.
+- :mod:`.topics`: the names of the chain's topics and services (nodes, recorders, tools).
 
 The nodes (:mod:`kobuki_mrac.nodes`) declare parameters, convert messages, call these and
 publish what they return.

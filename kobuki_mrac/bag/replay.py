@@ -32,6 +32,7 @@ import os
 import numpy as np
 
 from kobuki_mrac.app.supervisor import AdaptationSupervisor
+from kobuki_mrac.app.topics import REFERENCE
 from kobuki_mrac.bag.errors import BagError
 from kobuki_mrac.bag.reader import ns_to_s
 from kobuki_mrac.bag.reader import open_bag
@@ -55,11 +56,13 @@ from kobuki_mrac.tools.common import write_json
 __all__ = ['main', 'read_reference', 'replay', 'REF_NAMES']
 
 #: Preferred names of the reference topic.
-REF_NAMES = ('trajectory/reference', 'reference')
+REF_NAMES = (REFERENCE, 'reference')
 
 _COLUMNS = ('t', 'x', 'y', 'yaw', 'v', 'w', 'x_ref', 'y_ref', 'yaw_ref', 'v_ref', 'w_ref',
             'v_c', 'w_c', 'e1', 'e2', 'e3', 'v_cmd_recorded', 'w_cmd_recorded',
             'v_cmd_replay', 'w_cmd_replay')
+#: the command channels compared, and their units
+_CHANNELS = {'v': 'm/s', 'w': 'rad/s'}
 
 
 def read_reference(path, topic=None):
@@ -208,7 +211,8 @@ def replay(path, mode='mrac', theta0=None, limits=None, ref_topic=None, cmd_topi
                'topics': {'cmd': series.cmd_topic.name, 'odom': series.odom_topic.name,
                           'reference': choice.name},
                'warnings': list(series.warnings)}
-    for ch, a, b in (('v', 16, 18), ('w', 17, 19)):
+    for ch in _CHANNELS:
+        a, b = _COLUMNS.index(f'{ch}_cmd_recorded'), _COLUMNS.index(f'{ch}_cmd_replay')
         d = rows[:, b] - rows[:, a]
         d = d[np.isfinite(d)]
         summary[f'rms_diff_{ch}'] = float(np.sqrt(np.mean(d ** 2))) if len(d) else float('nan')
@@ -226,7 +230,9 @@ def _figure(result, folder, title):
     rows = result['rows']
     t = rows[:, 0] - rows[0, 0]
     fig, axes = plt.subplots(2, 1, figsize=(11, 6), sharex=True)
-    for ax, ch, a, b, unit in ((axes[0], 'v', 16, 18, 'm/s'), (axes[1], 'w', 17, 19, 'rad/s')):
+    for ax, ch in zip(axes, _CHANNELS):
+        a, b = _COLUMNS.index(f'{ch}_cmd_recorded'), _COLUMNS.index(f'{ch}_cmd_replay')
+        unit = _CHANNELS[ch]
         ax.plot(t, rows[:, a], 'k', lw=1.0, label='recorded command')
         ax.plot(t, rows[:, b], 'C3--', lw=1.0, label=f'replayed ({result["summary"]["mode"]})')
         ax.set_ylabel(f'{ch}_cmd [{unit}]')

@@ -23,6 +23,8 @@ topic named ``odom``, else the one with most messages.
 
 from dataclasses import dataclass
 
+from kobuki_mrac.app.topics import CMD_VEL
+from kobuki_mrac.app.topics import ODOM
 from kobuki_mrac.bag.errors import BagError
 
 __all__ = ['TopicChoice', 'select_topic', 'CMD_TYPES', 'ODOM_TYPES', 'CMD_NAMES', 'ODOM_NAMES']
@@ -32,9 +34,9 @@ CMD_TYPES = ('geometry_msgs/msg/Twist', 'geometry_msgs/msg/TwistStamped')
 #: Message types accepted as odometry.
 ODOM_TYPES = ('nav_msgs/msg/Odometry',)
 #: Preferred command topic names, best first (matched with or without namespace).
-CMD_NAMES = ('cmd_vel', 'commands/velocity', 'mobile_base/commands/velocity')
+CMD_NAMES = (CMD_VEL, 'commands/velocity', 'mobile_base/commands/velocity')
 #: Preferred odometry topic names, best first.
-ODOM_NAMES = ('odom',)
+ODOM_NAMES = (ODOM,)
 
 
 def _short_list(names, limit=8):

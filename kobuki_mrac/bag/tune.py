@@ -41,6 +41,7 @@ from kobuki_mrac.tools.common import output_dir
 from kobuki_mrac.tools.common import tool_main
 from kobuki_mrac.tools.common import ToolParser
 from kobuki_mrac.tools.common import write_json
+from kobuki_mrac.tools.text import fmt
 
 __all__ = ['main', 'build_parser', 'run', 'params_yaml', 'Progress', 'PACKET']
 
@@ -192,10 +193,6 @@ def params_yaml(theta, delay_packets, source=''):
     return head + yaml.safe_dump(data, default_flow_style=None, sort_keys=False)
 
 
-def _fmt(x, spec='.4f'):
-    return 'n/a' if x is None or not math.isfinite(x) else format(x, spec)
-
-
 def run(opts, progress):
     """
     Run ``tune`` with parsed options.
@@ -282,10 +279,10 @@ def run(opts, progress):
           f'tau_w {tc["tau_w"]:.4f} s, gain_w {tc["gain_w"]:.4f}')
     for ch in CHANNELS:
         f = ident.channels[ch]
-        print(f'  {ch}: one-step R^2 {_fmt(f["one_step"]["r2"])} NRMSE '
-              f'{_fmt(f["one_step"]["nrmse"])}; free-run R^2 {_fmt(f["free_run"]["r2"])} '
-              f'NRMSE {_fmt(f["free_run"]["nrmse"])}; excitation '
-              f'{_fmt(f["excitation"]["sigma_min_core"], ".3f")} ({f["verdict"]})')
+        print(f'  {ch}: one-step R^2 {fmt(f["one_step"]["r2"], 4)} NRMSE '
+              f'{fmt(f["one_step"]["nrmse"], 4)}; free-run R^2 {fmt(f["free_run"]["r2"], 4)} '
+              f'NRMSE {fmt(f["free_run"]["nrmse"], 4)}; excitation '
+              f'{fmt(f["excitation"]["sigma_min_core"], 3)} ({f["verdict"]})')
     print('RLS final: ' + ', '.join(f'{x:.4g}' for x in rls['final']))
     for w in warnings:
         print(f'warning: {w}')

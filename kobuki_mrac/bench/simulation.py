@@ -24,7 +24,7 @@ import numpy as np
 from kobuki_mrac.app.simulation import simulate_supervised
 from kobuki_mrac.core.metrics import tracking_metrics
 from kobuki_mrac.core.model import KobukiLimits
-from kobuki_mrac.core.sim import SimConfig, simulate
+from kobuki_mrac.core.sim import SimConfig, simulate, TRACE_COLUMNS
 
 __all__ = ['CONTROLLERS', 'ZERO_RMS', 'simulate_controller', 'row_metrics']
 
@@ -38,6 +38,9 @@ CONTROLLERS = {
 }
 #: below this both RMS values are numerically zero [m]
 ZERO_RMS = 1e-6
+#: the trace columns that must be finite: the motion, the references and the commands (``t`` to
+#: ``w_cmd`` of :data:`kobuki_mrac.core.sim.TRACE_COLUMNS`)
+_MOTION = slice(0, TRACE_COLUMNS.index('w_cmd') + 1)
 
 
 def simulate_controller(scenario, controller, seed=0, duration=None, plant=None):
@@ -131,4 +134,4 @@ def row_metrics(trace, window, limits=None):
             'saturated_fraction': m['saturated_fraction'],
             'final_theta_hat': m['final_theta_hat'],
             'fallbacks': sup.get('n_fallbacks'),
-            'finite': bool(np.all(np.isfinite(trace.data[:, :17]))), 'within_limits': within}
+            'finite': bool(np.all(np.isfinite(trace.data[:, _MOTION]))), 'within_limits': within}

@@ -53,12 +53,13 @@ import numpy as np
 import rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
 
 from kobuki_mrac.app import sync
+from kobuki_mrac.app import topics
 from kobuki_mrac.core.scenarios import get_scenario
 from kobuki_mrac.core.sim import Trace, TRACE_COLUMNS
+from kobuki_mrac.nodes import qos
 from kobuki_mrac.nodes.convert import odometry_sample, stamp_to_ns, twist_values
 from kobuki_mrac.nodes.fake_kobuki import FakeKobuki
 from kobuki_mrac.nodes.kinematic_controller import KinematicControllerNode
@@ -75,12 +76,6 @@ NODE_KEYS = ('trajectory_generator', 'kinematic_controller', 'mrac_compensator',
 _IGNORED_TOPICS = ('/rosout', '/parameter_events')
 #: wall time the lockstep chain spins on its start time before the first step [s]
 _SETTLE = 0.2
-
-
-def _record_qos(durability=DurabilityPolicy.VOLATILE):
-    # deep enough that nothing is dropped while the executor is busy with the chain
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000,
-                      reliability=ReliabilityPolicy.RELIABLE, durability=durability)
 
 
 class TraceRecorder(Node):
@@ -110,22 +105,23 @@ class TraceRecorder(Node):
         self.status = []
         self.cmd = {} if stamped else []
         self.refs = sync.ReferenceBuffer(capacity=10_000_000)
-        q = _record_qos()
-        self.create_subscription(Odometry, 'odom', self._store_odom(self.odom), q)
-        self.create_subscription(Odometry, 'fake_kobuki/ground_truth',
+        q = qos.record_qos()
+        self.create_subscription(Odometry, topics.ODOM, self._store_odom(self.odom), q)
+        self.create_subscription(Odometry, topics.GROUND_TRUTH,
                                  self._store_odom(self.ground_truth), q)
-        self.create_subscription(Odometry, 'trajectory/reference', self._on_reference,
-                                 _record_qos(DurabilityPolicy.TRANSIENT_LOCAL))
-        self.create_subscription(TwistStamped, 'kinematic/cmd_vel', self._on_u_c, q)
-        self.create_subscription(Vector3Stamped, 'kinematic/tracking_error', self._on_error, q)
-        self.create_subscription(TwistStamped, 'mrac/reference_model', self._on_model, q)
-        self.create_subscription(Float64MultiArray, 'mrac/theta_hat',
+        self.create_subscription(Odometry, topics.REFERENCE, self._on_reference,
+                                 qos.record_qos(latched=True))
+        self.create_subscription(TwistStamped, topics.KINEMATIC_CMD_VEL, self._on_u_c, q)
+        self.create_subscription(Vector3Stamped, topics.TRACKING_ERROR, self._on_error, q)
+        self.create_subscription(TwistStamped, topics.REFERENCE_MODEL, self._on_model, q)
+        self.create_subscription(Float64MultiArray, topics.THETA_HAT,
                                  lambda m: self.theta_hat.append(tuple(m.data)), q)
-        self.create_subscription(Float64MultiArray, 'mrac/theta_c',
+        self.create_subscription(Float64MultiArray, topics.THETA_C,
                                  lambda m: self.theta_c.append(tuple(m.data)), q)
-        self.create_subscription(Float64MultiArray, 'mrac/status',
+        self.create_subscription(Float64MultiArray, topics.STATUS,
                                  lambda m: self.status.append(tuple(m.data)), q)
-        self.create_subscription(TwistStamped if stamped else Twist, 'cmd_vel', self._on_cmd, q)
+        self.create_subscription(TwistStamped if stamped else Twist, topics.CMD_VEL, self._on_cmd,
+                                 q)
 
     @staticmethod
     def _store_odom(store):
@@ -338,7 +334,8 @@ def build_chain(scenario=DEFAULT_SCENARIO, controller='mrac', kinematic='tangent
         stamped = made[2].get_parameter(STAMPED_SPEC_NAME).value
         rec = None
         if record:
-            rec_args = None if fake else ['--ros-args', '-r', 'fake_kobuki/ground_truth:=odom']
+            rec_args = None if fake else ['--ros-args', '-r',
+                                          f'{topics.GROUND_TRUTH}:={topics.ODOM}']
             rec = TraceRecorder(stamped=stamped, parameter_overrides=_parameters(
                 {'use_sim_time': made[0].get_parameter('use_sim_time').value}),
                 cli_args=rec_args, **kw)

@@ -67,6 +67,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
 from kobuki_mrac.app import schedule
+from kobuki_mrac.app import topics
 from kobuki_mrac.app.fake_base import odometry_covariances, wheel_joints
 from kobuki_mrac.app.schedule import StampGrid
 from kobuki_mrac.app.telemetry import Counters
@@ -149,15 +150,15 @@ class FakeKobuki(Node):
         self._joints = (v['wheel_left_joint_name'], v['wheel_right_joint_name'])
         self.last_command = None
 
-        self._odom_pub = qos.publisher(self, Odometry, 'odom', qos.ODOMETRY)
-        self._gt_pub = qos.publisher(self, Odometry, 'fake_kobuki/ground_truth',
+        self._odom_pub = qos.publisher(self, Odometry, topics.ODOM, qos.ODOMETRY)
+        self._gt_pub = qos.publisher(self, Odometry, topics.GROUND_TRUTH,
                                      qos.ODOMETRY)
-        self._joint_pub = qos.publisher(self, JointState, 'joint_states',
+        self._joint_pub = qos.publisher(self, JointState, topics.JOINT_STATES,
                                         qos.JOINT_STATES)
-        self._diag_pub = qos.publisher(self, DiagnosticArray, '/diagnostics',
+        self._diag_pub = qos.publisher(self, DiagnosticArray, topics.DIAGNOSTICS,
                                        qos.DIAGNOSTICS)
         self._cmd_sub = qos.subscription(self, TwistStamped if self._stamped else Twist,
-                                         'cmd_vel', self._on_cmd,
+                                         topics.CMD_VEL, self._on_cmd,
                                          qos.COMMAND)
         # lockstep state
         self.started = False
@@ -169,7 +170,7 @@ class FakeKobuki(Node):
         self._wall_start = None
         self._wall_stop = None
         if self.lockstep:
-            self._clock_pub = qos.publisher(self, ClockMsg, '/clock', qos.CLOCK)
+            self._clock_pub = qos.publisher(self, ClockMsg, topics.CLOCK, qos.CLOCK)
             self._grid = StampGrid(self._period_ns, LOCKSTEP_START)
             self.create_timer(_LOCKSTEP_POLL, self._on_lockstep_poll,
                               clock=Clock(clock_type=ClockType.STEADY_TIME))

@@ -65,6 +65,7 @@ from geometry_msgs.msg import TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
+from kobuki_mrac.app import topics
 from kobuki_mrac.app.kinematic_loop import KinematicCommand, KinematicLoop
 from kobuki_mrac.app.telemetry import Counters
 from kobuki_mrac.nodes import params
@@ -100,15 +101,15 @@ class KinematicControllerNode(Node):
         self.loop = KinematicLoop(cfg, self.counters)
         self._log = Throttle(self, self.counters, _THROTTLE)
 
-        self._cmd_pub = qos.publisher(self, TwistStamped, 'kinematic/cmd_vel',
+        self._cmd_pub = qos.publisher(self, TwistStamped, topics.KINEMATIC_CMD_VEL,
                                       qos.COMMAND)
-        self._err_pub = qos.publisher(self, Vector3Stamped, 'kinematic/tracking_error',
+        self._err_pub = qos.publisher(self, Vector3Stamped, topics.TRACKING_ERROR,
                                       qos.STATE)
-        self._diag_pub = qos.publisher(self, DiagnosticArray, '/diagnostics',
+        self._diag_pub = qos.publisher(self, DiagnosticArray, topics.DIAGNOSTICS,
                                        qos.DIAGNOSTICS)
-        qos.subscription(self, Odometry, 'trajectory/reference', self._on_reference,
+        qos.subscription(self, Odometry, topics.REFERENCE, self._on_reference,
                          qos.REFERENCE)
-        qos.subscription(self, Odometry, 'odom', self._on_odom, qos.ODOMETRY_IN)
+        qos.subscription(self, Odometry, topics.ODOM, self._on_odom, qos.ODOMETRY_IN)
         self.create_timer(1.0, self._on_watchdog)
         self.get_logger().info(f'{cfg.kind} controller, limits v <= {cfg.limits.v_max} m/s, '
                                f'w <= {cfg.limits.w_max} rad/s')

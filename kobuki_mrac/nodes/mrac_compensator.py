@@ -71,6 +71,7 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from kobuki_mrac.app import guard
+from kobuki_mrac.app import topics
 from kobuki_mrac.app.compensator_loop import (Command, CompensatorLoop, STATUS_NAMES,
                                               Telemetry, THETA_C_NAMES, THETA_NAMES, ZeroTimer)
 from kobuki_mrac.app.telemetry import Counters, Log
@@ -123,25 +124,25 @@ class MracCompensatorNode(Node):
         self._log = Throttle(self, self.counters, _THROTTLE)
 
         self._cmd_pub = qos.publisher(self, TwistStamped if self._stamped else Twist,
-                                      'cmd_vel', qos.COMMAND)
-        self._model_pub = qos.publisher(self, TwistStamped, 'mrac/reference_model',
+                                      topics.CMD_VEL, qos.COMMAND)
+        self._model_pub = qos.publisher(self, TwistStamped, topics.REFERENCE_MODEL,
                                         qos.STATE)
-        self._theta_pub = qos.publisher(self, Float64MultiArray, 'mrac/theta_hat',
+        self._theta_pub = qos.publisher(self, Float64MultiArray, topics.THETA_HAT,
                                         qos.STATE)
-        self._theta_c_pub = qos.publisher(self, Float64MultiArray, 'mrac/theta_c',
+        self._theta_c_pub = qos.publisher(self, Float64MultiArray, topics.THETA_C,
                                           qos.STATE)
-        self._status_pub = qos.publisher(self, Float64MultiArray, 'mrac/status',
+        self._status_pub = qos.publisher(self, Float64MultiArray, topics.STATUS,
                                          qos.STATE)
-        self._diag_pub = qos.publisher(self, DiagnosticArray, '/diagnostics',
+        self._diag_pub = qos.publisher(self, DiagnosticArray, topics.DIAGNOSTICS,
                                        qos.DIAGNOSTICS)
-        qos.subscription(self, Odometry, 'odom', self._on_odom, qos.ODOMETRY_IN)
+        qos.subscription(self, Odometry, topics.ODOM, self._on_odom, qos.ODOMETRY_IN)
         if velocity_mode:
-            qos.subscription(self, TwistStamped if self._stamped else Twist, 'cmd_vel_in',
+            qos.subscription(self, TwistStamped if self._stamped else Twist, topics.CMD_VEL_IN,
                              self._on_request, qos.COMMAND)
         else:
-            qos.subscription(self, TwistStamped, 'kinematic/cmd_vel', self._on_command,
+            qos.subscription(self, TwistStamped, topics.KINEMATIC_CMD_VEL, self._on_command,
                              qos.COMMAND)
-        self.create_service(Trigger, 'mrac/reset', self._on_reset)
+        self.create_service(Trigger, topics.MRAC_RESET, self._on_reset)
         self._watchdog = self.create_timer(cfg.input_timeout / 4.0, self._on_watchdog)
         # zero commands at the control rate while the inputs are stale (cancelled otherwise)
         self._zero_timer = self.create_timer(cfg.dt, self._on_zero_tick)

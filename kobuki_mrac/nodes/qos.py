@@ -50,13 +50,18 @@ reliable odometry subscription::
 
 (the read-only parameters ``qos_overrides.<fully qualified topic>.<publisher|subscription>.
 <history|depth|reliability>``).
+
+The recorders of the chain (the trace recorder of :mod:`.chain`, the bag tap of ``bringup
+--record``) subscribe with :func:`record_qos`: reliable, :data:`RECORD_DEPTH` deep, so that
+nothing is dropped while the executor is busy with the chain.
 """
 
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 from rclpy.qos_overriding_options import QoSOverridingOptions
 
 __all__ = ['ROLES', 'qos_for', 'publisher', 'subscription', 'COMMAND', 'ODOMETRY',
-           'ODOMETRY_IN', 'JOINT_STATES', 'REFERENCE', 'PATH', 'STATE', 'DIAGNOSTICS', 'CLOCK']
+           'ODOMETRY_IN', 'JOINT_STATES', 'REFERENCE', 'PATH', 'STATE', 'DIAGNOSTICS', 'CLOCK',
+           'RECORD_DEPTH', 'record_qos']
 
 COMMAND = 'command'
 ODOMETRY = 'odometry'
@@ -102,6 +107,31 @@ def qos_for(role):
     reliability, depth, durability = ROLES[role]
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=reliability,
                       durability=durability)
+
+
+#: history depth of the recorders' subscriptions (:func:`record_qos`)
+RECORD_DEPTH = 5000
+
+
+def record_qos(latched=False):
+    """
+    Return the QoS profile of a recorder's subscription.
+
+    Parameters
+    ----------
+    latched : bool
+        Transient local (``trajectory/reference``: the samples published before the recorder
+        subscribed), else volatile.
+
+    Returns
+    -------
+    rclpy.qos.QoSProfile
+        Keep last :data:`RECORD_DEPTH`, reliable.
+
+    """
+    durability = DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=RECORD_DEPTH,
+                      reliability=ReliabilityPolicy.RELIABLE, durability=durability)
 
 
 def publisher(node, msg_type, topic, role, **kwargs):

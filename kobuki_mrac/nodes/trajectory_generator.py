@@ -49,6 +49,7 @@ from nav_msgs.msg import Odometry, Path
 from rclpy.node import Node
 from std_srvs.srv import SetBool, Trigger
 
+from kobuki_mrac.app import topics
 from kobuki_mrac.app.schedule import ReferenceSchedule, Timeline
 from kobuki_mrac.app.telemetry import Counters
 from kobuki_mrac.nodes import params
@@ -84,14 +85,14 @@ class TrajectoryGenerator(Node):
         self._frame = v['frame_id']
         self._path_step = v['path_step']
 
-        self._pub = qos.publisher(self, Odometry, 'trajectory/reference',
+        self._pub = qos.publisher(self, Odometry, topics.REFERENCE,
                                   qos.REFERENCE)
-        self._path_pub = qos.publisher(self, Path, 'trajectory/path', qos.PATH)
-        self._diag_pub = qos.publisher(self, DiagnosticArray, '/diagnostics',
+        self._path_pub = qos.publisher(self, Path, topics.PATH, qos.PATH)
+        self._diag_pub = qos.publisher(self, DiagnosticArray, topics.DIAGNOSTICS,
                                        qos.DIAGNOSTICS)
-        self.create_service(Trigger, 'trajectory/start', self._on_start)
-        self.create_service(SetBool, 'trajectory/pause', self._on_pause)
-        self.create_service(Trigger, 'trajectory/reset', self._on_reset)
+        self.create_service(Trigger, topics.TRAJECTORY_START, self._on_start)
+        self.create_service(SetBool, topics.TRAJECTORY_PAUSE, self._on_pause)
+        self.create_service(Trigger, topics.TRAJECTORY_RESET, self._on_reset)
 
         now = self.get_clock().now().nanoseconds
         self.schedule = ReferenceSchedule(

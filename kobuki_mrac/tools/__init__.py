@@ -17,5 +17,7 @@ What the command-line tools share, below :mod:`kobuki_mrac.cli` (which nothing i
 
 :mod:`kobuki_mrac.tools.common` holds the one-line user errors, the subcommand parser and
 runner and the atomic output folder; :mod:`kobuki_mrac.tools.results` writes a run's trace,
-metrics and figures; :mod:`kobuki_mrac.tools.tune_gains` is ``kobuki_mrac tune-gains``.
+metrics and figures; :mod:`kobuki_mrac.tools.text` formats numbers and Markdown tables for
+every tool's printed lines and reports; :mod:`kobuki_mrac.tools.tune_gains` is ``kobuki_mrac
+tune-gains``.
 """

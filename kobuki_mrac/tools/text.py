@@ -12,16 +12,16 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Number formatting and Markdown tables of the bench's report and progress lines."""
+"""Number formatting and Markdown tables: the report and printed lines of every tool."""
 
 import math
 
 __all__ = ['mm', 'fmt', 'fmt_value', 'md_table']
 
 
-def mm(x, digits=3):
-    """Format a length [m] in millimetres (``n/a`` when missing or not finite)."""
-    return 'n/a' if x is None or not math.isfinite(x) else f'{x * 1e3:.{digits}f}'
+def mm(x, digits=3, unit=''):
+    """Format a length [m] in millimetres, then ``unit`` (``n/a`` when missing or not finite)."""
+    return 'n/a' if x is None or not math.isfinite(x) else f'{x * 1e3:.{digits}f}{unit}'
 
 
 def fmt(x, digits=3):

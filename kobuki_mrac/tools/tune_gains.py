@@ -49,6 +49,7 @@ seed, every evaluation, the search settings) and ``search.png``.
 
 import dataclasses
 import datetime
+import functools
 import math
 import os
 import sys
@@ -72,6 +73,7 @@ from kobuki_mrac.tools.common import tool_main
 from kobuki_mrac.tools.common import ToolParser
 from kobuki_mrac.tools.common import UserError
 from kobuki_mrac.tools.common import write_json
+from kobuki_mrac.tools.text import mm
 
 __all__ = ['main', 'build_parser', 'load_twin', 'Twin', 'GainSpace', 'Objective',
            'search', 'params_yaml', 'BOUNDS', 'DEFAULT_BUDGET', 'FAIL_COST',
@@ -622,8 +624,8 @@ def build_parser():
     return p
 
 
-def _mm(x):
-    return 'n/a' if x is None or not math.isfinite(x) else f'{x * 1e3:.3f} mm'
+#: a cost [m] as printed: millimetres with the unit
+_mm = functools.partial(mm, unit=' mm')
 
 
 def run(opts):
