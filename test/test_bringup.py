@@ -36,9 +36,17 @@ def recorded(tmp_path_factory):
 
 
 def test_outputs_match_the_offline_simulator(recorded):
+    """
+    The lockstep chain over topics writes the simulator's rows, every column, to rounding.
+
+    Measured: 7.1e-15 at most (the yaw goes through a quaternion); asserted 1e-12 on the trace
+    arrays and on the RMS of metrics.json.
+    """
+    import numpy as np
+
+    from kobuki_mrac.app.simulation import simulate_supervised
     from kobuki_mrac.core.metrics import tracking_metrics
     from kobuki_mrac.core.scenarios import get_scenario
-    from kobuki_mrac.app.simulation import simulate_supervised
     from kobuki_mrac.core.sim import SimConfig
     from kobuki_mrac.core.sim import Trace
     out, _ = recorded
@@ -46,9 +54,10 @@ def test_outputs_match_the_offline_simulator(recorded):
     assert len(tr) == 601  # 12 s at 50 Hz, both ends
     m = json.loads((out / 'metrics.json').read_text())['metrics']
     ref = simulate_supervised(get_scenario('kobuki-eight'), SimConfig(duration=12.0))
+    assert tr.columns == ref.columns
+    np.testing.assert_allclose(tr.data, ref.data, rtol=0.0, atol=1e-12)
     m_sim = tracking_metrics(ref, (0.0, 12.0))
-    # the chain adds no error: same rows as the simulator (issue 3 allows 10 %)
-    assert m['rms_position'] == pytest.approx(m_sim['rms_position'], rel=0.10)
+    assert m['rms_position'] == pytest.approx(m_sim['rms_position'], rel=0.0, abs=1e-12)
 
 
 def test_record_writes_a_jazzy_mcap_bag_of_every_chain_topic(recorded):

@@ -119,15 +119,15 @@ def test_kobuki_eight_wheel_plant_mrac_beats_kinematic_without_chatter():
     """
     Check kobuki-eight on the wheel plant, every Kobuki effect on, [20, 60] s.
 
-    The plant is not the controller's model. Odometry-tracking RMS measured: MRAC 4.2 mm,
-    kinematic only 23.4 mm (0.18 x); asserted MRAC <= 0.35 x kinematic and <= 7 mm (a 2x
-    regression fails both). The MRAC's commands vary at most 3 x the kinematic-only command's
-    (measured 1.1 x in v, 1.5 x in w), stay inside KobukiLimits(), and the supervisor never
-    falls back.
+    The plant is not the controller's model. Odometry-tracking RMS measured: MRAC 4.15 mm,
+    kinematic only 23.3 mm (0.18 x); asserted with a 1.5 x margin, MRAC <= 0.27 x kinematic and
+    <= 6.2 mm (a 2x regression fails both). The MRAC's commands vary at most 3 x the
+    kinematic-only command's (measured 1.1 x in v, 1.5 x in w), stay inside KobukiLimits(), and
+    the supervisor never falls back.
     """
     mrac, kin = _rms('kobuki-eight'), _rms('kobuki-eight', 'kinematic')
-    assert mrac <= 0.35 * kin
-    assert mrac <= 0.007
+    assert mrac <= 0.27 * kin
+    assert mrac <= 0.0062
     tr, trk = _run('kobuki-eight'), _run('kobuki-eight', 'kinematic')
     w = get_scenario('kobuki-eight').window
     for col in ('v_cmd', 'w_cmd'):
@@ -144,27 +144,28 @@ def test_kobuki_eight_theta_plant_mrac_near_the_floor():
 
     The floor is the same kinematic controller and period on a plant that follows the command
     at once (true pose). Measured: MRAC 1.40 mm odometry RMS, floor 1.37 mm, kinematic only
-    46.8 mm. Asserted MRAC <= 1.5 x floor (the bench target) and <= 0.06 x kinematic.
+    46.8 mm (0.030 x). Asserted MRAC <= 1.5 x floor (the bench target; a 2x regression, 2.8 mm,
+    fails it) and, with a 1.5 x margin, <= 0.045 x kinematic.
     """
     mrac = _rms('kobuki-eight', plant='theta')
     floor = _rms('kobuki-eight', 'kinematic', perfect=True)
     assert mrac <= 1.5 * floor
-    assert mrac <= 0.06 * _rms('kobuki-eight', 'kinematic', plant='theta')
+    assert mrac <= 0.045 * _rms('kobuki-eight', 'kinematic', plant='theta')
 
 
 def test_kobuki_payload_mrac_beats_fixed_and_kinematic():
     """
     Check kobuki-payload (5 kg put on at 20 s) on the wheel plant, [25, 60] s.
 
-    Measured odometry RMS: MRAC 4.2 mm, kinematic only 23.8 mm, fixed 30.7 mm (the nominal
-    prior is too slow for this base: the fixed law chatters). The issue's targets: MRAC
-    <= 0.5 x kinematic and <= 0.7 x fixed; asserted with the tighter 0.35 x kinematic (a 2x
-    regression fails) and <= 7 mm.
+    Measured odometry RMS: MRAC 4.15 mm, kinematic only 23.8 mm (0.17 x), fixed 30.7 mm (the
+    nominal prior is too slow for this base: the fixed law chatters). The targets: MRAC
+    <= 0.5 x kinematic and <= 0.7 x fixed; asserted with a 1.5 x margin on the measured values,
+    <= 0.26 x kinematic and <= 6.2 mm (a 2x regression fails both), and <= 0.7 x fixed.
     """
     mrac = _rms('kobuki-payload')
-    assert mrac <= 0.35 * _rms('kobuki-payload', 'kinematic')
+    assert mrac <= 0.26 * _rms('kobuki-payload', 'kinematic')
     assert mrac <= 0.7 * _rms('kobuki-payload', 'fixed')
-    assert mrac <= 0.007
+    assert mrac <= 0.0062
 
 
 def _bounds():
@@ -214,25 +215,27 @@ def test_kobuki_circle_ten_minutes_bounded():
 
     Bounds from the defaults (see _bounds): theta_hat inside the RLS projection set, theta_c
     inside the set the projections imply. Odometry RMS on [20, 600] s measured 1.40 mm,
-    asserted <= 3 mm (the true pose drifts with the gyro bias: 0.34 m RMS over 10 minutes).
+    asserted with a 1.5 x margin, <= 2.1 mm (the true pose drifts with the gyro bias: 0.34 m RMS
+    over 10 minutes).
     """
     tr = _run('kobuki-circle')
     c = _check_bounded(tr)
     assert np.max(np.abs(c)) < 10.0
-    assert tracking_metrics(tr, (20.0, 600.0))['rms_position_odom'] <= 0.003
+    assert tracking_metrics(tr, (20.0, 600.0))['rms_position_odom'] <= 0.0021
 
 
 def test_kobuki_circle_with_measurement_noise_bounded():
     """
     Check the same 10 min circle with 5 mm/s and 0.01 rad/s velocity noise only (seed 1).
 
-    Same bounds; no NaN anywhere; RMS <= 1 mm (measured 0.11 mm). On this noise-only base
-    (no delay, no encoders) the adaptive law chatters in v once engaged and the supervisor
-    latches the pass-through (3 fallbacks, measured): asserted, so that a change is seen.
+    Same bounds; no NaN anywhere; RMS measured 0.016 mm, asserted with a 1.5 x margin,
+    <= 0.024 mm. On this noise-only base (no delay, no encoders) the adaptive law chatters in v
+    once engaged and the supervisor latches the pass-through (2 fallbacks, measured): asserted
+    <= 3, so that a change is seen.
     """
     tr = _run('kobuki-circle', noisy=True)
     _check_bounded(tr)
-    assert tracking_metrics(tr, (20.0, 600.0))['rms_position_odom'] <= 0.001
+    assert tracking_metrics(tr, (20.0, 600.0))['rms_position_odom'] <= 2.4e-5
     assert tr.meta['supervisor']['n_fallbacks'] <= 3
 
 

@@ -119,16 +119,18 @@ def test_chain_over_topics_matches_core_sim(ctx, kinematic, duration):
                                             effects=BaseEffects.kobuki()))
     assert len(tr) == len(ref)
     np.testing.assert_array_equal(tr['t'], ref['t'])
+    assert tr.meta['lockstep_timeouts'] == 0
+    if kinematic == 'tangent':
+        # the same rows as the simulator, every column, to rounding (the yaw goes through a
+        # quaternion): measured 2.1e-14 at most over the 60 s; asserted 1e-12
+        np.testing.assert_allclose(tr.data, ref.data, rtol=0.0, atol=1e-12)
+        return
+    # dfl gets dv_r from central differences of the reference samples, the simulator from the
+    # trajectory: the runs part (the chain's rows are not the simulator's). Odometry-tracking
+    # RMS measured 2.112 mm (chain) against 2.071 mm (simulator), 1.9 % apart; asserted 5 %
     window = (min(sc.window[0], duration / 3.0), duration)
     m_chain, m_sim = tracking_metrics(tr, window), tracking_metrics(ref, window)
-    # the bound: the chain adds no error. In practice the two agree to rounding (the
-    # yaw goes through a quaternion; dfl gets dv_r from central differences of the samples)
-    # (odometry tracking: the true pose adds the gyro drift, the same in both but a large share)
-    assert m_chain['rms_position_odom'] == pytest.approx(m_sim['rms_position_odom'], rel=0.10)
-    if kinematic == 'tangent':  # the same rows as the simulator, to rounding
-        for col in ('v_cmd', 'w_cmd', 'x_odom', 'y_odom'):
-            np.testing.assert_allclose(tr[col], ref[col], rtol=0.0, atol=1e-9)
-    assert tr.meta['lockstep_timeouts'] == 0
+    assert m_chain['rms_position_odom'] == pytest.approx(m_sim['rms_position_odom'], rel=0.05)
 
 
 def test_mrac_beats_kinematic_only_on_a_pioneer_with_a_payload(ctx):
@@ -142,8 +144,10 @@ def test_mrac_beats_kinematic_only_on_a_pioneer_with_a_payload(ctx):
         tr = _run(ctx, 50.0, scenario='kobuki-eight', controller=mode,
                   overrides={'fake_kobuki': dict(fake)})
         rms[mode] = tracking_metrics(tr, (25.0, 50.0))['rms_position']
-    # measured: 0.0015 m against 0.12 m
-    assert rms['mrac'] < 0.5 * rms['kinematic'], rms
+    # true-pose RMS measured: MRAC 27.1 mm, kinematic only 129.5 mm (0.21 x); asserted with a
+    # 1.5 x margin on both (a 2x regression fails): <= 0.31 x kinematic and <= 41 mm
+    assert rms['mrac'] <= 0.31 * rms['kinematic'], rms
+    assert rms['mrac'] <= 0.041, rms
 
 
 # ------------------------------------------------------------------ parameters
