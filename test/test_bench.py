@@ -69,6 +69,22 @@ def test_files_written(small_run):
     assert not [n for n in os.listdir(out.parent) if n.startswith('.out.')]
 
 
+def test_json_lists_the_figures_written_beside_it(small_run):
+    """bench.json is written after the figures and names each PNG of the folder."""
+    out, res = small_run
+    pngs = sorted(n for n in os.listdir(out) if n.endswith('.png'))
+    assert pngs and sorted(res['figures']) == pngs
+
+
+def test_json_without_plots_lists_no_figures(tmp_path):
+    from kobuki_mrac.bench.machine import machine_info
+    from kobuki_mrac.bench.report import write_report
+    write_report(str(tmp_path), {'machine': machine_info(), 'quick': True, 'sections': []},
+                 plots=False)
+    assert json.loads((tmp_path / 'bench.json').read_text())['figures'] == []
+    assert sorted(os.listdir(tmp_path)) == ['bench.json', 'bench.md']
+
+
 def test_machine_and_sections(small_run):
     """The machine is described and only the asked sections ran."""
     _, res = small_run

@@ -246,7 +246,9 @@ def markdown_report(results):
 
 def write_report(folder, results, plots=True):
     """
-    Write ``bench.json``, ``bench.md`` and (with ``plots``) the figures into ``folder``.
+    Write the figures (with ``plots``), then ``bench.json`` and ``bench.md`` into ``folder``.
+
+    ``bench.json`` lists the names of the figures written beside it under ``figures``.
 
     Parameters
     ----------
@@ -263,10 +265,10 @@ def write_report(folder, results, plots=True):
         The Markdown report (:func:`markdown_report`).
 
     """
+    # the figures first, so that bench.json lists the files beside it (none without plots)
+    results['figures'] = write_figures(results, folder) if plots else []
     md = markdown_report(results)
     write_json(os.path.join(folder, 'bench.json'), results)
     with open(os.path.join(folder, 'bench.md'), 'w') as f:
         f.write(md)
-    if plots:
-        results['figures'] = write_figures(results, folder)
     return md
