@@ -155,8 +155,7 @@ def _check_args(opts):
 
     import yaml
 
-    from kobuki_mrac.tools.common import UserError
-    from kobuki_mrac.core.scenarios import get_scenario
+    from kobuki_mrac.tools.common import user_scenario, UserError
     given = {k for k in FLAG_DEFAULTS if getattr(opts, k) is not None}
     if opts.lockstep:
         given.add('lockstep')
@@ -164,7 +163,7 @@ def _check_args(opts):
     for k, v in FLAG_DEFAULTS.items():
         if getattr(opts, k) is None:
             setattr(opts, k, v)
-    sc = get_scenario(opts.scenario)
+    sc = user_scenario(opts.scenario)
     opts.file_data = None
     if opts.duration is not None and not (math.isfinite(opts.duration) and opts.duration > 0):
         raise UserError(f'--duration must be > 0, got {opts.duration}')
@@ -198,14 +197,32 @@ def _check_args(opts):
     if opts.record is not None and os.path.exists(opts.record):
         if opts.overwrite and os.path.isdir(opts.record) and os.listdir(opts.record):
             raise UserError(f'refusing to overwrite the bag folder {opts.record}')
-        os.rmdir(opts.record)  # an empty folder: the recorder creates it anew
-    if opts.record is not None:
-        parent = os.path.dirname(os.path.abspath(opts.record))
-        try:
-            os.makedirs(parent, exist_ok=True)
-        except OSError as exc:
-            raise UserError(f'cannot create {parent}: {exc.strerror}') from None
     return sc
+
+
+def _prepare_record(path):
+    """
+    Make room for the bag folder the recorder creates (after the checks, before the run).
+
+    Parameters
+    ----------
+    path : str
+        The ``--record`` folder: absent, or empty (checked by :func:`_check_args`).
+
+    Raises
+    ------
+    kobuki_mrac.tools.common.UserError
+        Its parent folder cannot be created.
+
+    """
+    from kobuki_mrac.tools.common import UserError
+    if os.path.isdir(path):
+        os.rmdir(path)  # an empty folder: the recorder creates it anew
+    parent = os.path.dirname(os.path.abspath(path))
+    try:
+        os.makedirs(parent, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f'cannot create {parent}: {exc.strerror}') from None
 
 
 def _ros_args(opts):
@@ -292,6 +309,8 @@ def run(opts):
     from kobuki_mrac.nodes.chain import build_chain, make_executor, run_chain
 
     sc = _check_args(opts)
+    if opts.record is not None:
+        _prepare_record(opts.record)
     duration = opts.duration if opts.duration is not None else sc.duration
     import signal
 
@@ -445,7 +464,8 @@ def demo(args):
     Returns
     -------
     int
-        Exit code.
+        Exit code: 0 done (also when interrupted before anything was recorded), 1 when the run
+        ended without recording a bag.
 
     """
     from kobuki_mrac.tools.common import default_run_dir
@@ -457,6 +477,12 @@ def demo(args):
     opts.record = bag_dir
     res = run(opts)
     _summary(opts, res)
+    if not os.path.isdir(bag_dir):
+        # the recorder aborted (fewer than two control periods ran): no bag to identify from
+        print('  (nothing was recorded: no bag, no identification)')
+        print(out)
+        return 0 if res['interrupted'] else 1
+    os.makedirs(out, exist_ok=True)
     os.replace(bag_dir, os.path.join(out, 'bag'))
     from kobuki_mrac.bag import tune
     rc = tune.main([os.path.join(out, 'bag'), '--out', os.path.join(out, 'identified')])

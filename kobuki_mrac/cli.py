@@ -22,9 +22,10 @@ The ``kobuki_mrac`` command line.
 ``tune-gains``, ``bench``) load their modules only when called, so the offline commands need
 no ROS install.
 
-A user's mistake (unknown scenario, bad value, missing file) ends with one line on stderr and
-exit code 2; output is written to a temporary folder next to the target and moved into place
-only when complete.
+A user's mistake (unknown scenario, bad value, missing file) is a
+:class:`~kobuki_mrac.tools.common.UserError`: it ends with one line on stderr and exit code 2;
+any other exception is a bug and keeps its traceback. Output is written to a temporary folder
+next to the target and moved into place only when complete.
 """
 
 import argparse
@@ -35,6 +36,8 @@ import tempfile
 
 from kobuki_mrac.tools.common import default_run_dir
 from kobuki_mrac.tools.common import output_dir
+from kobuki_mrac.tools.common import user_checked
+from kobuki_mrac.tools.common import user_scenario
 from kobuki_mrac.tools.common import UserError
 from kobuki_mrac.tools.common import write_json
 from kobuki_mrac.tools.results import write_results
@@ -59,9 +62,9 @@ def _sim_config(args):
     elif getattr(args, 'effects', 'scenario') == 'none':
         effects = BaseEffects()
     plant = getattr(args, 'plant', 'scenario')
-    return SimConfig(controller=args.controller, kinematic=args.kinematic_controller,
-                     duration=args.duration, seed=args.seed, effects=effects,
-                     plant=None if plant == 'scenario' else plant)
+    return user_checked(SimConfig, controller=args.controller, kinematic=args.kinematic_controller,
+                        duration=args.duration, seed=args.seed, effects=effects,
+                        plant=None if plant == 'scenario' else plant)
 
 
 def run_sim(scenario_name, config, out, plots=True, overwrite=False):
@@ -88,8 +91,7 @@ def run_sim(scenario_name, config, out, plots=True, overwrite=False):
 
     """
     from kobuki_mrac.app.simulation import simulate_supervised
-    from kobuki_mrac.core.scenarios import get_scenario
-    sc = get_scenario(scenario_name)
+    sc = user_scenario(scenario_name)
     trace = simulate_supervised(sc, config)
     return write_results(trace, sc, out, plots, overwrite)
 
@@ -284,10 +286,7 @@ def main(argv=None):
         args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except UserError as exc:
-        print(f'kobuki_mrac: error: {exc}', file=sys.stderr)
-        return 2
-    except ValueError as exc:
+    except UserError as exc:  # anything else is a bug: its traceback is kept
         print(f'kobuki_mrac: error: {exc}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -22,6 +22,7 @@ into ``--out`` (atomically).
 """
 
 import argparse
+import math
 import os
 import time
 
@@ -38,8 +39,7 @@ from kobuki_mrac.bench.speed import run_speed
 from kobuki_mrac.bench.targets import evaluate_targets
 from kobuki_mrac.bench.tracking import run_tracking, tracking_scenarios
 from kobuki_mrac.bench.velocity import run_velocity
-from kobuki_mrac.core.scenarios import get_scenario
-from kobuki_mrac.tools.common import default_run_dir, output_dir, UserError
+from kobuki_mrac.tools.common import default_run_dir, output_dir, user_scenario, UserError
 
 __all__ = ['SECTIONS', 'build_parser', 'run_bench', 'main']
 
@@ -100,6 +100,11 @@ def run_bench(a, log=print):
     unknown = set(sections) - set(SECTIONS)
     if unknown:
         raise UserError(f'unknown sections {sorted(unknown)}; known: {", ".join(SECTIONS)}')
+    for flag, value in (('--mc-duration', a.mc_duration),
+                        ('--latency-seconds', a.latency_seconds),
+                        ('--lockstep-seconds', a.lockstep_seconds)):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise UserError(f'{flag} must be > 0, got {value}')
     q = a.quick
     res = {'machine': machine_info(), 'quick': bool(q), 'sections': sections}
     t_start = time.perf_counter()
@@ -107,7 +112,7 @@ def run_bench(a, log=print):
         scen = ([s.strip() for s in a.scenarios.split(',')] if a.scenarios
                 else (['kobuki-eight', 'kobuki-payload'] if q else tracking_scenarios()))
         for s in scen:
-            get_scenario(s)  # a bad name is the user's mistake, before any work
+            user_scenario(s)  # a bad name is the user's mistake, before any work
         res['tracking'] = run_tracking(scen, seed=a.seed, log=log)
     if 'robustness' in sections:
         res['robustness'] = run_robustness(a.seed, log, duration=20.0 if q else None)

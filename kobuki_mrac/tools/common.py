@@ -35,12 +35,62 @@ from kobuki_mrac.bag.errors import BagError
 from kobuki_mrac.bag.errors import os_error_line
 from kobuki_mrac.bag.errors import out_argument
 
-__all__ = ['UserError', 'ToolParser', 'tool_main', 'output_dir', 'write_json',
-           'default_run_dir']
+__all__ = ['UserError', 'user_checked', 'user_scenario', 'ToolParser', 'tool_main',
+           'output_dir', 'write_json', 'default_run_dir']
 
 
 class UserError(Exception):
     """A mistake of the user's: reported in one line, exit code 2."""
+
+
+def user_checked(check, *args, **kwargs):
+    """
+    Call a check of the user's input: its ValueError is the user's mistake.
+
+    Keep ``check`` to the validation of what the user gave (a name, a value): a ValueError
+    raised anywhere else is a bug and must keep its traceback.
+
+    Parameters
+    ----------
+    check : callable
+        Validates (and builds) from the user's input, raising ValueError when it is wrong.
+    *args, **kwargs
+        Passed to ``check``.
+
+    Returns
+    -------
+    object
+        What ``check`` returns.
+
+    Raises
+    ------
+    UserError
+        With the ValueError's message.
+
+    """
+    try:
+        return check(*args, **kwargs)
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
+
+
+def user_scenario(name):
+    """
+    Return the scenario the user named; an unknown name is a :class:`UserError`.
+
+    Parameters
+    ----------
+    name : str
+        A name of :func:`kobuki_mrac.core.scenarios.scenario_names`.
+
+    Returns
+    -------
+    kobuki_mrac.core.scenarios.Scenario
+        The scenario.
+
+    """
+    from kobuki_mrac.core.scenarios import get_scenario
+    return user_checked(get_scenario, name)
 
 
 class ToolParser(argparse.ArgumentParser):

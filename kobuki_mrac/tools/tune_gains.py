@@ -65,12 +65,12 @@ from kobuki_mrac.core.metrics import tracking_metrics
 from kobuki_mrac.core.model import Theta
 from kobuki_mrac.core.mrac import MracGains
 from kobuki_mrac.core.rls import RlsGains
-from kobuki_mrac.core.scenarios import get_scenario
 from kobuki_mrac.core.sim import SimConfig
 from kobuki_mrac.core.sim import simulate
 from kobuki_mrac.tools.common import output_dir
 from kobuki_mrac.tools.common import tool_main
 from kobuki_mrac.tools.common import ToolParser
+from kobuki_mrac.tools.common import user_scenario
 from kobuki_mrac.tools.common import UserError
 from kobuki_mrac.tools.common import write_json
 from kobuki_mrac.tools.text import mm
@@ -645,10 +645,7 @@ def run(opts):
     """
     start = time.monotonic()
     twin = load_twin(opts.twin)
-    try:
-        base_sc = get_scenario(opts.scenario)
-    except ValueError as exc:
-        raise UserError(str(exc)) from None
+    base_sc = user_scenario(opts.scenario)
     sc = dataclasses.replace(base_sc, theta_true=twin.theta, theta0=twin.theta)
     if sc.schedule:
         print(f'note: {sc.name} changes the plant at t = '
