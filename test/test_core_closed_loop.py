@@ -144,12 +144,13 @@ def test_kobuki_eight_theta_plant_mrac_near_the_floor():
 
     The floor is the same kinematic controller and period on a plant that follows the command
     at once (true pose). Measured: MRAC 1.40 mm odometry RMS, floor 1.37 mm, kinematic only
-    46.8 mm. Asserted MRAC <= 1.5 x floor (the bench target) and <= 0.06 x kinematic.
+    46.8 mm (0.030 x). Asserted MRAC <= 1.5 x floor (the bench target; a 2x regression, 2.8 mm,
+    fails it) and, with a 1.5 x margin, <= 0.045 x kinematic.
     """
     mrac = _rms('kobuki-eight', plant='theta')
     floor = _rms('kobuki-eight', 'kinematic', perfect=True)
     assert mrac <= 1.5 * floor
-    assert mrac <= 0.06 * _rms('kobuki-eight', 'kinematic', plant='theta')
+    assert mrac <= 0.045 * _rms('kobuki-eight', 'kinematic', plant='theta')
 
 
 def test_kobuki_payload_mrac_beats_fixed_and_kinematic():
@@ -214,25 +215,27 @@ def test_kobuki_circle_ten_minutes_bounded():
 
     Bounds from the defaults (see _bounds): theta_hat inside the RLS projection set, theta_c
     inside the set the projections imply. Odometry RMS on [20, 600] s measured 1.40 mm,
-    asserted <= 3 mm (the true pose drifts with the gyro bias: 0.34 m RMS over 10 minutes).
+    asserted with a 1.5 x margin, <= 2.1 mm (the true pose drifts with the gyro bias: 0.34 m RMS
+    over 10 minutes).
     """
     tr = _run('kobuki-circle')
     c = _check_bounded(tr)
     assert np.max(np.abs(c)) < 10.0
-    assert tracking_metrics(tr, (20.0, 600.0))['rms_position_odom'] <= 0.003
+    assert tracking_metrics(tr, (20.0, 600.0))['rms_position_odom'] <= 0.0021
 
 
 def test_kobuki_circle_with_measurement_noise_bounded():
     """
     Check the same 10 min circle with 5 mm/s and 0.01 rad/s velocity noise only (seed 1).
 
-    Same bounds; no NaN anywhere; RMS <= 1 mm (measured 0.11 mm). On this noise-only base
-    (no delay, no encoders) the adaptive law chatters in v once engaged and the supervisor
-    latches the pass-through (3 fallbacks, measured): asserted, so that a change is seen.
+    Same bounds; no NaN anywhere; RMS measured 0.016 mm, asserted with a 1.5 x margin,
+    <= 0.024 mm. On this noise-only base (no delay, no encoders) the adaptive law chatters in v
+    once engaged and the supervisor latches the pass-through (2 fallbacks, measured): asserted
+    <= 3, so that a change is seen.
     """
     tr = _run('kobuki-circle', noisy=True)
     _check_bounded(tr)
-    assert tracking_metrics(tr, (20.0, 600.0))['rms_position_odom'] <= 0.001
+    assert tracking_metrics(tr, (20.0, 600.0))['rms_position_odom'] <= 2.4e-5
     assert tr.meta['supervisor']['n_fallbacks'] <= 3
 
 

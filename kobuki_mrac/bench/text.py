@@ -12,32 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Number formatting and Markdown tables of the bench's report and progress lines."""
+"""The bench's number formatters and Markdown tables: those of :mod:`kobuki_mrac.tools.text`."""
 
-import math
+from kobuki_mrac.tools.text import fmt, fmt_value, md_table, mm
 
 __all__ = ['mm', 'fmt', 'fmt_value', 'md_table']
-
-
-def mm(x, digits=3):
-    """Format a length [m] in millimetres (``n/a`` when missing or not finite)."""
-    return 'n/a' if x is None or not math.isfinite(x) else f'{x * 1e3:.{digits}f}'
-
-
-def fmt(x, digits=3):
-    """Format a number with ``digits`` decimals (``n/a`` when missing or not finite)."""
-    return 'n/a' if x is None or not math.isfinite(x) else f'{x:.{digits}f}'
-
-
-def fmt_value(v):
-    """Format a measured value of the targets table (a float to four digits)."""
-    if isinstance(v, float):
-        return f'{v:.4g}'
-    return str(v)
-
-
-def md_table(header, rows):
-    """Return a Markdown table of ``header`` and ``rows``."""
-    lines = ['| ' + ' | '.join(header) + ' |', '|' + '---|' * len(header)]
-    lines += ['| ' + ' | '.join(str(c) for c in r) + ' |' for r in rows]
-    return '\n'.join(lines) + '\n'

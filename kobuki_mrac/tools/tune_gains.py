@@ -49,6 +49,7 @@ seed, every evaluation, the search settings) and ``search.png``.
 
 import dataclasses
 import datetime
+import functools
 import math
 import os
 import sys
@@ -64,14 +65,15 @@ from kobuki_mrac.core.metrics import tracking_metrics
 from kobuki_mrac.core.model import Theta
 from kobuki_mrac.core.mrac import MracGains
 from kobuki_mrac.core.rls import RlsGains
-from kobuki_mrac.core.scenarios import get_scenario
 from kobuki_mrac.core.sim import SimConfig
 from kobuki_mrac.core.sim import simulate
 from kobuki_mrac.tools.common import output_dir
 from kobuki_mrac.tools.common import tool_main
 from kobuki_mrac.tools.common import ToolParser
+from kobuki_mrac.tools.common import user_scenario
 from kobuki_mrac.tools.common import UserError
 from kobuki_mrac.tools.common import write_json
+from kobuki_mrac.tools.text import mm
 
 __all__ = ['main', 'build_parser', 'load_twin', 'Twin', 'GainSpace', 'Objective',
            'search', 'params_yaml', 'BOUNDS', 'DEFAULT_BUDGET', 'FAIL_COST',
@@ -622,8 +624,8 @@ def build_parser():
     return p
 
 
-def _mm(x):
-    return 'n/a' if x is None or not math.isfinite(x) else f'{x * 1e3:.3f} mm'
+#: a cost [m] as printed: millimetres with the unit
+_mm = functools.partial(mm, unit=' mm')
 
 
 def run(opts):
@@ -643,10 +645,7 @@ def run(opts):
     """
     start = time.monotonic()
     twin = load_twin(opts.twin)
-    try:
-        base_sc = get_scenario(opts.scenario)
-    except ValueError as exc:
-        raise UserError(str(exc)) from None
+    base_sc = user_scenario(opts.scenario)
     sc = dataclasses.replace(base_sc, theta_true=twin.theta, theta0=twin.theta)
     if sc.schedule:
         print(f'note: {sc.name} changes the plant at t = '
