@@ -337,7 +337,7 @@ def test_robot_file_gains_are_the_files():
     assert sup.window == params['supervisor']['window']
 
 
-# ---------------------------------------------------------------- issue 14: like for like
+# ---------------------------------------------------- latency and lockstep like for like
 
 
 def _ls(period_ratio=1.1, rtf=25.0):
