@@ -29,9 +29,6 @@ import re
 
 PKG = Path(__file__).resolve().parents[1] / 'kobuki_mrac'
 TESTS = Path(__file__).resolve().parent
-#: modules another change owns now (being retuned); their docstrings still name NOTES.md, what
-#: they rely on is stated in doc/paper_errata.md
-RETUNED = {PKG / 'core' / 'rls.py', PKG / 'core' / 'mrac.py'}
 #: the chain's topic and service names, as kobuki_mrac.app.topics has them
 TOPIC_LITERAL = re.compile(r"""['"](/?(?:cmd_vel(?:_in)?|odom|joint_states|/diagnostics|"""
                            r"""/clock|(?:trajectory|kinematic|mrac|fake_kobuki)/[a-z_]+))['"]""")
@@ -71,5 +68,5 @@ def test_topic_names_from_the_topics_module():
 
 def test_docstrings_point_inside_the_repository():
     paths = [p for p in _sources() + sorted(TESTS.glob('*.py'))
-             if p not in RETUNED and p != Path(__file__).resolve()]
+             if p != Path(__file__).resolve()]
     assert _hits(paths, r'NOTES\.md|\b[Ii]ssue \d|the brief') == []

@@ -15,7 +15,7 @@
 """
 Model reference adaptive velocity compensator of section 4, with the robust modifications.
 
-Names (section 4 and NOTES.md): the plant velocities ``x = [v, w]``; the kinematic command
+Names (section 4; doc/paper_errata.md): the plant velocities ``x = [v, w]``; the kinematic command
 ``u_c = [v_c, w_c]``; the reference model ``x_m' = A_m x_m + B_m u_c``, eq. (4.4), with
 ``A_m = -diag(a_m1, a_m2)`` and ``B_m = diag(b_m1, b_m2)``; the control law ``u_ref = M u_c - L x``
 with ``theta_c = [m1 m2 m3 m4 l1 l2 l3 l4]``; the error ``e = x - x_m``, eq. (4.6); the

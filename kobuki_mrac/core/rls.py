@@ -17,9 +17,9 @@ Recursive least squares estimate of the model parameters ``theta`` (section 4).
 
 The paper writes the regression ``[[v', 0, -w^2, v, 0, 0], [0, w', 0, 0, v w, w]] theta =
 [v_ref, w_ref]`` and low-pass filters both sides. We use the equivalent exact discretization
-instead of filtered derivatives (NOTES.md allows either; a filtered-derivative fit is biased at
-50 Hz): with the command held over each control period ``dt`` (zero-order hold), the velocity
-dynamics integrate exactly to two independent three-parameter regressions
+instead of filtered derivatives (either is sound, doc/paper_errata.md; a filtered-derivative fit
+is biased at 50 Hz): with the command held over each control period ``dt`` (zero-order hold),
+the velocity dynamics integrate exactly to two independent three-parameter regressions
 
     v[k+1] = alpha_v v[k] + beta_v v_ref[k-d] + gamma_v w[k]^2
     w[k+1] = alpha_w w[k] + beta_w w_ref[k-d] - gamma_w v[k] w[k]
