@@ -24,13 +24,12 @@ process profiled.
 """
 
 import os
-import signal
-import subprocess
 import sys
 import time
 
 import numpy as np
 
+from kobuki_mrac.bench.processes import start_process, stop_processes
 from kobuki_mrac.bench.profiling import process_profile, profile_top
 from kobuki_mrac.bench.ros import default_domain_id, relay_node_class
 from kobuki_mrac.bench.text import fmt
@@ -38,28 +37,6 @@ from kobuki_mrac.core.scenarios import get_scenario
 from kobuki_mrac.core.sim import make_base
 
 __all__ = ['run_latency', 'latency_breakdown']
-
-
-def _start(cmd, env):
-    return subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            start_new_session=True)
-
-
-def _stop(procs, timeout=5.0):
-    """Stop processes started here: SIGINT (clean shutdown), then SIGKILL."""
-    for p in procs:
-        if p.poll() is None:
-            try:
-                p.send_signal(signal.SIGINT)
-            except OSError:
-                pass
-    deadline = time.monotonic() + timeout
-    for p in procs:
-        try:
-            p.wait(timeout=max(0.1, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait()
 
 
 #: the relay pairs of a latency run: result key -> (namespace, KOBUKI_MRAC_RELAY_EXECUTOR)
@@ -174,7 +151,7 @@ def run_latency(seconds=30.0, domain_id=None, rate=50.0, warmup=1.0, timeout=0.5
     node = executor = None
     try:
         for c, penv in cmds:
-            procs.append(_start(c, penv))
+            procs.append(start_process(c, penv))
         rclpy.init(context=ctx, domain_id=domain)
         node = rclpy.create_node('bench_latency_driver', context=ctx)
         executor = SingleThreadedExecutor(context=ctx)
@@ -271,7 +248,7 @@ def run_latency(seconds=30.0, domain_id=None, rate=50.0, warmup=1.0, timeout=0.5
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown(context=ctx)
-        _stop(procs)
+        stop_processes(procs)
     out = {'domain_id': domain, 'rate_hz': rate, 'seconds': seconds, 'warmup': warmup,
            'timeout': timeout}
     if profile_dir is not None:

@@ -28,12 +28,11 @@ package or library.
 """
 
 import os
-import signal
-import subprocess
 import sys
 import tempfile
 import time
 
+from kobuki_mrac.bench.processes import start_process, stop_processes
 from kobuki_mrac.bench.ros import default_domain_id
 from kobuki_mrac.bench.text import fmt
 
@@ -234,28 +233,6 @@ class _ClockWatch:
         self._rclpy.try_shutdown(context=self.context)
 
 
-def _start(cmd, env, log_path):
-    with open(log_path, 'w') as log:
-        return subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT,
-                                start_new_session=True)
-
-
-def _stop(procs, timeout=10.0):
-    for p in procs:
-        if p.poll() is None:
-            try:
-                p.send_signal(signal.SIGINT)
-            except OSError:
-                pass
-    deadline = time.monotonic() + timeout
-    for p in procs:
-        try:
-            p.wait(timeout=max(0.1, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait()
-
-
 def _measure_phase(watch, procs, bare, start_sim, sim_seconds, wall_limit):
     """Read every process at ``start_sim`` and at ``sim_seconds`` of simulated time."""
     t0 = time.monotonic()
@@ -337,19 +314,19 @@ def run_memory(sim_seconds=600.0, start_sim=2.0, domain_id=None, wall_limit=None
         started = []
         watch = None
         try:
-            bare = (_start(py + ['-c', BARE_NODE], env, logs['bare']), logs['bare'])
+            bare = (start_process(py + ['-c', BARE_NODE], env, logs['bare']), logs['bare'])
             started.append(bare[0])
             watch = _ClockWatch(domain)
             nodes = {}
             for name in NODE_NAMES:
-                p = _start(py + ['-m', f'kobuki_mrac.nodes.{name}', '--ros-args',
-                                 '--params-file', params], env, logs[name])
+                p = start_process(py + ['-m', f'kobuki_mrac.nodes.{name}', '--ros-args',
+                                        '--params-file', params], env, logs[name])
                 started.append(p)
                 nodes[name] = (p, logs[name])
             if log:
                 log(f'memory: four node processes in lockstep for {sim_seconds:g} s simulated')
             out['nodes'] = _measure_phase(watch, nodes, bare, start_sim, sim_seconds, limit)
-            _stop([p for p, _ in nodes.values()])
+            stop_processes([p for p, _ in nodes.values()], timeout=10.0)
             watch.close()  # a new subscription: none of the first run's clock is queued
             watch = None
             watch = _ClockWatch(domain)
@@ -360,14 +337,14 @@ def run_memory(sim_seconds=600.0, start_sim=2.0, domain_id=None, wall_limit=None
                         '--no-plots']
             if log:
                 log('memory: the one-process bringup (kobuki_mrac bringup --lockstep)')
-            p = _start(cmd, env, logs['bringup'])
+            p = start_process(cmd, env, logs['bringup'])
             started.append(p)
             out['bringup'] = _measure_phase(watch, {'bringup': (p, logs['bringup'])}, bare,
                                             start_sim, sim_seconds, limit)
         finally:
             if watch is not None:
                 watch.close()
-            _stop(started)
+            stop_processes(started, timeout=10.0)
         for phase in ('nodes', 'bringup'):
             for name, d in out[phase]['processes'].items():
                 mods = imported_modules(logs[name])
