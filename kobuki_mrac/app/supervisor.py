@@ -280,25 +280,18 @@ class AdaptationSupervisor:
             ``bounds``: those that hold (empty when the window is not full yet).
 
         """
-        if self._steps < self._n:
+        m = self.measures()
+        if m is None:
             return ()
-        # the thresholds of measures(), computed the same way without building the dict (this
-        # runs every control period)
         p = self.params
-        n = self._n
-        span = n * self.dt
-        tv = self._tv
-        out = []
-        for i, name in ((0, 'chatter_v'), (1, 'chatter_w')):
-            if (tv[i].total / span) / max(tv[2 + i].total / span, p.tv_floor[i]) \
-                    > p.chatter_ratio:
-                out.append(name)
-        if self._sat.total / n > p.saturation_max:
+        out = [name for name, r in zip(('chatter_v', 'chatter_w'), m['tv_ratio'])
+               if r > p.chatter_ratio]
+        if m['saturation'] > p.saturation_max:
             out.append('saturation')
-        for i, name in ((0, 'prediction_v'), (1, 'prediction_w')):
-            if math.sqrt(max(0.0, self._err[i].total) / n) > p.prediction_error_max[i]:
-                out.append(name)
-        if self._bound.total / n > p.bound_fraction_max:
+        out += [name for name, e, lim in zip(('prediction_v', 'prediction_w'),
+                                             m['prediction_rms'], p.prediction_error_max)
+                if e > lim]
+        if m['bounds'] > p.bound_fraction_max:
             out.append('bounds')
         return tuple(out)
 

@@ -44,12 +44,7 @@ _NAMES = {
     'write_series_bag': 'kobuki_mrac.bag.writer',
 }
 
-__all__ = [
-    'BagError', 'BagSource', 'BagSeries', 'TopicChoice', 'TopicStats', 'ClockOffset',
-    'AlignedSeries', 'open_bag', 'read_series', 'align_zoh', 'select_topic', 'CMD_TIMEOUT',
-    'BagRecorder', 'make_time', 'make_header', 'make_twist', 'make_twist_stamped',
-    'make_quaternion', 'make_odometry', 'write_series_bag',
-]
+__all__ = list(_NAMES)
 
 
 def __getattr__(name):

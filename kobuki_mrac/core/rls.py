@@ -86,12 +86,13 @@ class RlsGains:
         Bounds on the DC gains ``1 / theta4`` and ``1 / theta6``.
     coupling_max : float
         Bound on ``|theta3|`` and ``|theta5|``. Default 0.1: above every published value (the
-        largest, 0.084, a Pioneer 3-DX; wheelchairs with 55-125 kg stay below 0.014; a
-        least-squares fit of the wheel plant gives 0.003 and 0.02). In closed loop on a
-        trajectory that excites them little the coupling estimates otherwise wander to a wide
-        bound (0.5 before): with no packet delay on the wheel plant they dragged the w channel
-        into chatter and the supervisor's fallback to a drifted estimate (58 mm RMS against
-        22 mm kinematic only; with 0.1, 3 to 5 mm). The paper preset keeps 0.5.
+        largest, 0.084, a Pioneer 3-DX; wheelchairs with 55-125 kg stay below 0.014; the
+        identification of the wheel plant gives ``|theta3|`` 0.007, ``|theta5|`` up to 0.021).
+        In closed loop on a trajectory that excites them little the coupling estimates
+        otherwise wander to a wide bound (0.5 before): with no packet delay on the wheel plant
+        they dragged the w channel into chatter and the supervisor's fallback to a drifted
+        estimate (58 mm RMS against 22 mm kinematic only; with 0.1, 3.2 mm at gamma 10 and
+        5.2 mm at 5). The paper preset keeps 0.5.
     offset_max : float
         Bound on the estimated input offset ``d`` [m/s or rad/s]; 0 turns the offset off.
     error_dead_zone : tuple of float
@@ -222,41 +223,6 @@ def arx_to_theta(pv, pw, dt):
     t6 = (1.0 - pw[0]) / pw[1]
     return Theta(-dt * t4 / math.log(pv[0]), -dt * t6 / math.log(pw[0]), pv[2] / pv[1], t4,
                  pw[2] / pw[1], t6)
-
-
-class _HotSettings:
-    """
-    The settings the per-sample update reads, unpacked once (the 50 Hz hot path).
-
-    :meth:`project3` is :func:`_project` for three parameters and no offset, operation for
-    operation (so bit for bit the same numbers), without building lists.
-    """
-
-    __slots__ = ('dead_zone', 'mr2', 'a_lo', 'a_hi', 'inv_gain_lo', 'inv_gain_hi',
-                 'inv_gain_none', 'c_max')
-
-    def __init__(self, g, alpha_bounds):
-        self.dead_zone = tuple(g.error_dead_zone)
-        self.mr2 = g.min_regressor * g.min_regressor
-        self.a_lo, self.a_hi = alpha_bounds
-        self.inv_gain_lo, self.inv_gain_hi = 1.0 / g.gain_max, 1.0 / g.gain_min
-        self.inv_gain_none = 1.0 / g.gain_min
-        self.c_max = g.coupling_max
-
-    def project3(self, p, dt):
-        """Return ``[alpha, beta, gamma]`` projected and ``(theta1|2, theta3|5, theta4|6)``."""
-        a = p[0]
-        a = self.a_lo if a < self.a_lo else a
-        a = self.a_hi if a > self.a_hi else a
-        inv_gain = (1.0 - a) / p[1] if p[1] > 0.0 else self.inv_gain_none
-        inv_gain = self.inv_gain_lo if inv_gain < self.inv_gain_lo else inv_gain
-        inv_gain = self.inv_gain_hi if inv_gain > self.inv_gain_hi else inv_gain
-        b = (1.0 - a) / inv_gain
-        c = p[2] / b
-        c = -self.c_max if c < -self.c_max else c
-        c = self.c_max if c > self.c_max else c
-        tc = -dt / math.log(a)
-        return [a, b, c * b], (tc * inv_gain, c, inv_gain)
 
 
 class _Channel:
@@ -402,7 +368,6 @@ class RlsEstimator:
         self._x_prev = None
         self._u_hist = deque(maxlen=int(g.delay_steps) + 1)
         self._alpha_bounds = (math.exp(-self.dt / g.tau_min), math.exp(-self.dt / g.tau_max))
-        self._hot = _HotSettings(g, self._alpha_bounds)
         self.n_updates = 0
         #: prior one-step prediction errors of the last sample, (v, w) [m/s, rad/s]
         self.prediction_error = (0.0, 0.0)
@@ -434,7 +399,6 @@ class RlsEstimator:
             ch.p_max = gains.p_max
         self._alpha_bounds = (math.exp(-self.dt / gains.tau_min),
                               math.exp(-self.dt / gains.tau_max))
-        self._hot = _HotSettings(gains, self._alpha_bounds)
 
     @property
     def theta(self):
@@ -509,51 +473,40 @@ class RlsEstimator:
         if not (abs(u0n) < _HUGE and abs(u1n) < _HUGE and abs(xv) < _HUGE and abs(xw) < _HUGE):
             self.interrupt()  # neither this sample nor the next regression over it
             return False
-        hist = self._u_hist
-        hist.append((u0n, u1n))
+        self._u_hist.append((u0n, u1n))
         x_prev, self._x_prev = self._x_prev, (xv, xw)
-        if x_prev is None or len(hist) < hist.maxlen:
+        if x_prev is None or len(self._u_hist) < self._u_hist.maxlen:
             return False
-        u0, u1 = hist[0]
+        u = self._u_hist[0]
         v0, w0 = x_prev
-        hot = self._hot
+        g = self.gains
         used = False
-        dz_v, dz_w = hot.dead_zone
-        chv, chw = self._v, self._w
-        pv, pw = chv.p, chw.p
-        if chv.n == 3:
-            q_v, q_w = w0 * w0, -v0 * w0
-            ev = xv - (pv[0] * v0 + pv[1] * u0 + pv[2] * q_v)
-            ew = xw - (pw[0] * w0 + pw[1] * u1 + pw[2] * q_w)
-            phi_v = (v0, u0, q_v)
-            phi_w = (w0, u1, q_w)
+        dz_v, dz_w = g.error_dead_zone
+        phi_v = (v0, u[0], w0 * w0, 1.0)
+        phi_w = (w0, u[1], -v0 * w0, 1.0)
+        pv, pw = self._v.p, self._w.p
+        if self._v.n == 3:
+            ev = xv - (pv[0] * v0 + pv[1] * u[0] + pv[2] * phi_v[2])
+            ew = xw - (pw[0] * w0 + pw[1] * u[1] + pw[2] * phi_w[2])
         else:
-            phi_v = (v0, u0, w0 * w0, 1.0)
-            phi_w = (w0, u1, -v0 * w0, 1.0)
-            ev = xv - chv.predict(phi_v)
-            ew = xw - chw.predict(phi_w)
+            ev = xv - self._v.predict(phi_v)
+            ew = xw - self._w.predict(phi_w)
         self.prediction_error = (ev, ew)
-        mr2 = hot.mr2
-        if u0 * u0 + v0 * v0 > mr2 and (dz_v <= 0.0 or abs(ev) > dz_v):
-            chv.update(phi_v, xv)
+        mr2 = g.min_regressor * g.min_regressor
+        if u[0] * u[0] + v0 * v0 > mr2 and (dz_v <= 0.0 or abs(ev) > dz_v):
+            self._v.update(phi_v, xv)
             used = True
-        if u1 * u1 + w0 * w0 > mr2 and (dz_w <= 0.0 or abs(ew) > dz_w):
-            chw.update(phi_w, xw)
+        if u[1] * u[1] + w0 * w0 > mr2 and (dz_w <= 0.0 or abs(ew) > dz_w):
+            self._w.update(phi_w, xw)
             used = True
         if used:
             self.n_updates += 1
-            raw_v, raw_w = chv.p, chw.p
-            if chv.n == 3:
-                pv, (t1, t3, t4) = hot.project3(raw_v, self.dt)
-                pw, (t2, t5, t6) = hot.project3(raw_w, self.dt)
-                dv = dw = 0.0
-            else:
-                g = self.gains
-                pv, (t1, t3, t4), dv = _project(raw_v + [0.0], self.dt, g, self._alpha_bounds)
-                pw, (t2, t5, t6), dw = _project(raw_w + [0.0], self.dt, g, self._alpha_bounds)
-                pv, pw = pv[:4], pw[:4]
+            n = self._v.n
+            raw_v, raw_w = self._v.p, self._w.p
+            pv, (t1, t3, t4), dv = _project(raw_v + [0.0], self.dt, g, self._alpha_bounds)
+            pw, (t2, t5, t6), dw = _project(raw_w + [0.0], self.dt, g, self._alpha_bounds)
             self._raw = (raw_v, pv, raw_w, pw)  # for at_bounds, computed when asked
-            chv.p, chw.p = pv, pw
+            self._v.p, self._w.p = pv[:n], pw[:n]
             self._theta_t = (t1, t2, t3, t4, t5, t6)
             self._theta = None
             self._offset = (dv, dw)
@@ -661,7 +614,7 @@ class DelaySearch:
     @property
     def theta_tuple(self):
         """Return the estimate in use as a plain tuple (see :class:`RlsEstimator`)."""
-        return self._ests[self._active]._theta_t
+        return self._ests[self._active].theta_tuple
 
     @property
     def prediction_error(self):
@@ -671,11 +624,11 @@ class DelaySearch:
     @property
     def offset(self):
         """Return the input offsets of the estimator in use."""
-        return self._ests[self._active]._offset
+        return self._ests[self._active].offset
 
     def __getattr__(self, name):
-        # everything else (theta, theta_tuple, offset, excitation, prediction_error,
-        # at_bounds, n_updates, theta0) from the estimator in use
+        # everything else (theta, excitation, at_bounds, n_updates, theta0) from the estimator
+        # in use
         if name.startswith('_'):
             raise AttributeError(name)
         return getattr(self._ests[self._active], name)
