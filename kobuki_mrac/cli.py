@@ -218,6 +218,8 @@ def build_parser():
         The parser with every subcommand.
 
     """
+    from kobuki_mrac.core.base import EFFECT_PRESETS
+    from kobuki_mrac.core.sim import PLANTS
     parser = _Parser(prog='kobuki_mrac', description=__doc__.split('\n\n')[0])
     sub = parser.add_subparsers(dest='command', required=True)
     sub.add_parser('scenarios', help='list the scenarios').set_defaults(func=_cmd_scenarios)
@@ -225,9 +227,9 @@ def build_parser():
     p = sub.add_parser('sim', help='simulate a scenario offline')
     p.add_argument('--scenario', required=True)
     _add_sim_args(p)
-    p.add_argument('--effects', choices=('scenario', 'none', 'kobuki'), default='scenario',
+    p.add_argument('--effects', choices=('scenario',) + EFFECT_PRESETS, default='scenario',
                    help='base effects: as the scenario says, none, or every Kobuki effect')
-    p.add_argument('--plant', choices=('scenario', 'wheels', 'theta'), default='scenario',
+    p.add_argument('--plant', choices=('scenario',) + PLANTS, default='scenario',
                    help='simulated base: as the scenario says (the wheel plant on the Kobuki '
                    'scenarios), wheels, or theta (the model the controller assumes)')
     p.add_argument('--out', required=True, help='output folder')

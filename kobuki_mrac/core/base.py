@@ -43,7 +43,11 @@ from kobuki_mrac.core.model import (accel_limit, KobukiGeometry, KobukiLimits, T
                                     wrap_angle)
 
 __all__ = ['BaseEffects', 'StepDisturbance', 'ThetaChange', 'Odometry', 'KobukiBase',
-           'encode_command', 'decode_command', 'scheduled_theta']
+           'encode_command', 'decode_command', 'scheduled_theta', 'EFFECT_PRESETS']
+
+#: the named sets of base effects: ``none`` (``BaseEffects()``, the ideal theta model) and
+#: ``kobuki`` (``BaseEffects.kobuki()``, every effect of a real Kobuki)
+EFFECT_PRESETS = ('none', 'kobuki')
 
 
 def encode_command(v, w, wheel_separation=0.230):

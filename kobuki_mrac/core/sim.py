@@ -50,6 +50,9 @@ TRACE_COLUMNS = (
        'saturated', 'adapting')
 )
 
+#: the kinematic laws :func:`make_kinematic` builds: ``tangent`` (the paper's tangent
+#: linearization, core.kinematic) and ``dfl`` (dynamic feedback linearization, core.dfl); the
+#: CLI's ``--kinematic-controller`` and the kinematic node's ``controller`` offer these
 KINEMATIC_CONTROLLERS = ('tangent', 'dfl')
 
 #: the compensators the simulator runs: the MRAC modes and the Martins et al. 2008 baseline

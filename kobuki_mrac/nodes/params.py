@@ -62,21 +62,20 @@ from kobuki_mrac.core.kinematic import KinematicGains
 from kobuki_mrac.core.model import KobukiLimits, Theta, theta_set
 from kobuki_mrac.core.mrac import MODES, MracGains
 from kobuki_mrac.core.rls import RlsGains
-from kobuki_mrac.core.sim import PLANTS
+from kobuki_mrac.core.sim import KINEMATIC_CONTROLLERS, PLANTS
 from kobuki_mrac.core.trajectory import make_trajectory, TRAJECTORY_TYPES
 from kobuki_mrac.core.wheels import FLOORS, PID_PRESETS, WheelPlant
 from kobuki_mrac.presets import (build_wheel_plant, DRIVER_COMMAND_TIMEOUT, effects_parameters,
                                  gains_from_parameters, limits_parameters, shape_fields,
                                  wheel_plant_parameters)
 
-__all__ = ['Spec', 'ParameterSet', 'KINEMATIC_KINDS', 'DEFAULT_PERIOD', 'DEFAULT_TRAJECTORY',
+__all__ = ['Spec', 'ParameterSet', 'DEFAULT_PERIOD', 'DEFAULT_TRAJECTORY',
            'limits_specs', 'build_limits', 'trajectory_kind_spec', 'trajectory_specs',
            'build_trajectory', 'TrajectoryConfig', 'kinematic_specs', 'build_kinematic',
            'KinematicConfig', 'mrac_specs', 'build_mrac', 'MracConfig', 'fake_specs',
            'build_fake', 'FakeConfig', 'THETA_NAMES', 'THETA_C_NAMES', 'input_specs',
            'build_guard', 'STAMPED_SPEC_NAME']
 
-KINEMATIC_KINDS = ('tangent', 'dfl')
 #: the Kobuki reports and executes at 50 Hz [s]
 DEFAULT_PERIOD = 0.02
 #: the trajectory type of a node started without parameters (its shape: the class defaults,
@@ -482,7 +481,7 @@ def kinematic_specs():
     return [
         Spec('controller', 'tangent', 'Kinematic law: tangent linearization (paper, eq. '
              '(4.1)-(4.3)) or dynamic feedback linearization.', read_only=True,
-             choices=KINEMATIC_KINDS),
+             choices=KINEMATIC_CONTROLLERS),
         Spec('tangent.zeta', kg.zeta, 'tangent: damping of the scheduled poles [-].', lo=0.0,
              hi=10.0),
         Spec('tangent.b', kg.b, 'tangent: scheduling weight [rad^2/m^2].', lo=0.0, hi=1000.0),

@@ -60,6 +60,7 @@ from scipy.optimize import differential_evolution
 from scipy.optimize import minimize
 
 from kobuki_mrac.core.base import BaseEffects
+from kobuki_mrac.core.base import EFFECT_PRESETS
 from kobuki_mrac.core.kinematic import KinematicGains
 from kobuki_mrac.core.metrics import tracking_metrics
 from kobuki_mrac.core.model import Theta
@@ -603,7 +604,7 @@ def build_parser():
     p.add_argument('--scenario', required=True, help='scenario to tune on (kobuki_mrac '
                    'scenarios lists them)')
     p.add_argument('--out', required=True, help='output folder')
-    p.add_argument('--effects', choices=('none', 'kobuki'), default='kobuki',
+    p.add_argument('--effects', choices=EFFECT_PRESETS, default='kobuki',
                    help='Kobuki effects besides the delay of the twin: all of a Kobuki (default: '
                    'encoding, timeout, encoders, gyro) or none')
     p.add_argument('--budget', type=_budget_arg, default=DEFAULT_BUDGET,
