@@ -42,11 +42,11 @@ user also gave the flag for it (``--scenario`` for the scenario's values, ``--co
 so a value the file sets is simply not passed.
 """
 
-import argparse
 import os
 import time
 
 from kobuki_mrac.app import topics
+from kobuki_mrac.tools.common import tool_main, ToolParser, user_scenario, UserError
 
 __all__ = ['main', 'demo', 'run', 'parameters', 'make_bag_tap', 'RECORDED_TOPICS',
            'FLAG_DEFAULTS']
@@ -125,7 +125,7 @@ def make_bag_tap(recorder, stamped, **kwargs):
 def _parser():
     from kobuki_mrac.core.mrac import MODES
     from kobuki_mrac.core.sim import KINEMATIC_CONTROLLERS
-    p = argparse.ArgumentParser(prog='kobuki_mrac bringup', description=__doc__.split('\n\n')[0])
+    p = ToolParser(prog='kobuki_mrac bringup', description=__doc__.split('\n\n')[0])
     p.add_argument('--scenario', default=None,
                    help='scenario: trajectory, plant, limits, start (default kobuki-eight)')
     p.add_argument('--controller', choices=MODES, default=None,
@@ -155,7 +155,6 @@ def _check_args(opts):
 
     import yaml
 
-    from kobuki_mrac.tools.common import user_scenario, UserError
     given = {k for k in FLAG_DEFAULTS if getattr(opts, k) is not None}
     if opts.lockstep:
         given.add('lockstep')
@@ -430,22 +429,18 @@ def main(args):
     Returns
     -------
     int
-        0 done (also after Ctrl-C), 2 a user's mistake.
+        0 done (also after Ctrl-C), 2 a user's mistake (one line).
 
     """
-    rest = list(getattr(args, 'rest', args) or [])
-    if rest[:1] == ['--']:
-        rest = rest[1:]
-    try:
-        opts = _parser().parse_args(rest)
-    except SystemExit as exc:
-        return int(exc.code or 0)
+    return tool_main(args, _parser, _run_and_report, user_os_errors=False)
+
+
+def _run_and_report(opts):
     res = run(opts)
     _summary(opts, res)
     for path in (opts.out, opts.record):
         if path:
             print(f'  wrote {os.path.abspath(path)}')
-    return 0
 
 
 def demo(args):

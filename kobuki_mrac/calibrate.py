@@ -56,6 +56,7 @@ import time
 from kobuki_mrac.app import topics
 from kobuki_mrac.app.calibration import r2, refusal, twin_free_run
 from kobuki_mrac.app.excitation import ExcitationPlanner, ExcitationPolicy, Geofence
+from kobuki_mrac.tools.common import output_dir, tool_main, ToolParser, UserError, write_json
 
 __all__ = ['main', 'build_parser', 'run', 'identify_run', 'CalibrationResult', 'PACKET']
 
@@ -240,7 +241,6 @@ def _fake_node(mode, params_file, context):
 
 
 def _fake_params(path):
-    from kobuki_mrac.tools.common import UserError
     import yaml
     try:
         with open(path) as f:
@@ -260,7 +260,6 @@ def _drive(opts, policy, bag_path, progress, observe=None):
     from rclpy.context import Context
 
     from kobuki_mrac.bag.writer import BagRecorder
-    from kobuki_mrac.tools.common import UserError
     from kobuki_mrac.nodes.runner import make_executor
     ctx = Context()
     rclpy.init(context=ctx, args=['--ros-args', '-r', f'odom:={opts.odom_topic}', '-r',
@@ -373,7 +372,6 @@ def run(opts, progress=None, observe=None):
     """
     import numpy as np
 
-    from kobuki_mrac.tools.common import output_dir, UserError, write_json
     if progress is None:
         def progress(line):
             print(line, file=sys.stderr, flush=True)
@@ -450,7 +448,6 @@ def build_parser():
         One-line mistakes.
 
     """
-    from kobuki_mrac.tools.common import ToolParser
     p = ToolParser(prog='kobuki_mrac calibrate',
                    description='Drive a bounded excitation inside a free square, record it, '
                    'identify theta and the delay, check the fit on a held-out part, write the '
@@ -496,11 +493,8 @@ def main(args):
         0 done, 2 a mistake or a refused/aborted run (one line, nothing written), 130 Ctrl-C.
 
     """
-    from kobuki_mrac.tools.common import tool_main
-
     def go(opts):
         if not (math.isfinite(opts.odom_timeout) and 0.02 <= opts.odom_timeout <= 0.6):
-            from kobuki_mrac.tools.common import UserError
             raise UserError(f'--odom-timeout must be in [0.02, 0.6] s, got {opts.odom_timeout}')
         run(opts)
     try:

@@ -64,6 +64,10 @@ def _positive(x):
     (['bench', '--', '--sections', 'montecarlo', '--mc-duration', '-1', '--out', 'OUT'],
      '--mc-duration'),
     (['bringup', '--scenario', 'nope', '--out', 'OUT'], 'unknown scenario'),
+    # an option the tool does not know: one line too (argparse printed its usage before)
+    (['bringup', '--no-such-flag', '--out', 'OUT'], 'unrecognized arguments: --no-such-flag'),
+    (['bench', '--', '--no-such-flag', '--out', 'OUT'], 'unrecognized arguments'),
+    (['bench', '--', '--mc-runs', 'many', '--out', 'OUT'], "invalid int value: 'many'"),
 ])
 def test_a_users_mistake_is_one_line_and_exit_2(tmp_path, capsys, argv, expect):
     out = tmp_path / 'out'

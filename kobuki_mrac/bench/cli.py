@@ -21,7 +21,6 @@ profile what missed a speed target, and write ``bench.json``, ``bench.md`` and t
 into ``--out`` (atomically).
 """
 
-import argparse
 import math
 import os
 import time
@@ -41,7 +40,8 @@ from kobuki_mrac.bench.speed import run_speed
 from kobuki_mrac.bench.targets import evaluate_targets
 from kobuki_mrac.bench.tracking import run_tracking, tracking_scenarios
 from kobuki_mrac.bench.velocity import run_velocity
-from kobuki_mrac.tools.common import default_run_dir, output_dir, user_scenario, UserError
+from kobuki_mrac.tools.common import (default_run_dir, output_dir, tool_main, ToolParser,
+                                      user_scenario, UserError)
 
 __all__ = ['SECTIONS', 'build_parser', 'run_bench', 'main']
 
@@ -55,11 +55,11 @@ def build_parser():
 
     Returns
     -------
-    argparse.ArgumentParser
-        The parser.
+    ToolParser
+        The parser (a mistake is one line).
 
     """
-    p = argparse.ArgumentParser(prog='kobuki_mrac bench', description=__doc__.split('\n\n')[0])
+    p = ToolParser(prog='kobuki_mrac bench', description=__doc__.split('\n\n')[0])
     p.add_argument('--out', default=None, help='output folder (default runs/<stamp>-bench)')
     p.add_argument('--overwrite', action='store_true', help='replace a non-empty --out')
     p.add_argument('--quick', action='store_true',
@@ -191,21 +191,17 @@ def main(args):
     Returns
     -------
     int
-        0 when done (whether the targets pass or not: they are in the report).
+        0 when done (whether the targets pass or not: they are in the report), 2 a user's
+        mistake (one line, nothing written).
 
     """
-    argv = list(getattr(args, 'rest', args) or [])
-    if argv and argv[0] == '--':
-        argv = argv[1:]
-    parser = build_parser()
-    try:
-        a = parser.parse_args(argv)
-    except SystemExit as exc:  # --help, or argparse's own error message
-        return int(exc.code or 0)
+    return tool_main(args, build_parser, _run_and_write, user_os_errors=False)
+
+
+def _run_and_write(a):
     out = a.out or default_run_dir('bench')
     with output_dir(out, a.overwrite) as tmp:
         md = write_report(tmp, run_bench(a), plots=not a.no_plots)
     print()
     print(md)
     print(os.path.abspath(out))
-    return 0

@@ -101,9 +101,9 @@ class ToolParser(argparse.ArgumentParser):
         raise UserError(f'{self.prog}: {message}')
 
 
-def tool_main(args, build_parser, run):
+def tool_main(args, build_parser, run, user_os_errors=True):
     """
-    Run a subcommand module (``tune``, ``replay``, ``tune-gains``): parse, run, report mistakes.
+    Run a subcommand module (``tune``, ``bringup``, ``bench``...): parse, run, report mistakes.
 
     Parameters
     ----------
@@ -114,6 +114,10 @@ def tool_main(args, build_parser, run):
         Returns the subcommand's :class:`ToolParser`.
     run : callable
         Takes the parsed options and does the work (writing through :func:`output_dir`).
+    user_os_errors : bool
+        An ``OSError`` out of ``run`` is a path of the user's that cannot be read or written
+        (one line, exit 2); False for a tool whose paths are all checked before it starts
+        (``bringup``, ``bench``): there an ``OSError`` is a bug and keeps its traceback.
 
     Returns
     -------
@@ -130,6 +134,8 @@ def tool_main(args, build_parser, run):
             return 0
         run(build_parser().parse_args(argv))
     except (UserError, BagError, OSError) as exc:
+        if isinstance(exc, OSError) and not user_os_errors:
+            raise
         # OSError: a path of the user's cannot be read or written (nothing was left behind)
         msg = os_error_line(exc, out_argument(argv)) if isinstance(exc, OSError) else exc
         print(f'kobuki_mrac: error: {msg}', file=sys.stderr)
