@@ -176,6 +176,72 @@ def test_node_defaults_are_safe_on_a_turtlebot2():
     assert max(abs(s.v) for s in r) <= lim.v_max and max(abs(s.w) for s in r) <= lim.w_max
 
 
+def _documented_settings():
+    from kobuki_mrac.app.guard import GuardConfig
+    from kobuki_mrac.app.supervisor import SupervisorParams
+    from kobuki_mrac.core.model import KobukiLimits
+    from kobuki_mrac.core.mrac import MracGains
+    from kobuki_mrac.core.rls import RlsGains
+    return (('mrac', MracGains), ('rls', RlsGains), ('supervisor', SupervisorParams),
+            ('limits', KobukiLimits), ('input', GuardConfig))
+
+
+def test_every_settings_field_is_documented_and_a_node_parameter():
+    """A new field of the gains, limits, supervisor, input checks: a parameter, documented once."""
+    import dataclasses
+
+    from kobuki_mrac.core.fields import field_doc
+    from kobuki_mrac.nodes import params
+    specs = {s.name: s for s in params.mrac_specs()}
+    kinematic = {s.name for s in params.kinematic_specs()}
+    fake = {s.name for s in params.fake_specs()}
+    for prefix, cls in _documented_settings():
+        for f in dataclasses.fields(cls):
+            doc = field_doc(f)  # raises on a field made without documented()
+            spec = specs[f'{prefix}.{f.name}']  # KeyError: a field without a parameter
+            assert (spec.description, spec.lo, spec.hi) == (doc.description, doc.lo, doc.hi)
+            assert doc.unit is None or f'[{doc.unit}]' in doc.description
+            assert (doc.lo is None) == (doc.hi is None), f.name
+            if not isinstance(getattr(cls(), f.name), (bool, str)):
+                # every number has a range: a descriptor (scalar) or the element check (array)
+                assert doc.lo is not None or prefix == 'limits', f.name
+        if prefix in ('limits', 'input'):
+            assert {f'{prefix}.{f.name}' for f in dataclasses.fields(cls)} <= kinematic
+        if prefix == 'limits':
+            assert {f'limits.{f.name}' for f in dataclasses.fields(cls)} <= fake
+    # and the other way: every parameter of these namespaces is a field (input.suspect_hold is
+    # the compensator's own)
+    names = {f'{p}.{f.name}' for p, cls in _documented_settings() for f in dataclasses.fields(cls)}
+    prefixes = {p for p, _ in _documented_settings()}
+    assert {n for n in specs if n.split('.')[0] in prefixes} == names | {'input.suspect_hold'}
+
+
+def test_an_undocumented_field_fails_to_become_a_parameter():
+    import dataclasses
+
+    from kobuki_mrac.core.fields import documented
+    from kobuki_mrac.nodes.parameters import dataclass_specs
+
+    @dataclasses.dataclass(frozen=True)
+    class Gains:
+        k: float = documented(1.0, 'A gain [1/s].', unit='1/s', lo=0.0, hi=10.0)
+        new: float = 2.0
+
+    with pytest.raises(ValueError, match='new has no documentation'):
+        dataclass_specs('g', Gains())
+    with pytest.raises(ValueError, match=r'unit \[m\] is not in the description'):
+        documented(1.0, 'A length.', unit='m')
+
+    @dataclasses.dataclass(frozen=True)
+    class Documented:
+        k: float = documented(1.0, 'A gain [1/s].', unit='1/s', lo=0.0, hi=10.0)
+        v: tuple = documented((1, 2), 'Two speeds [m/s].', unit='m/s', lo=0.0, hi=5.0)
+
+    assert dataclass_specs('g', Documented(v=(3, 4)), read_only=True) == [
+        ('g.k', 1.0, 'A gain [1/s].', True, 0.0, 10.0, None, None),
+        ('g.v', [3.0, 4.0], 'Two speeds [m/s].', True, 0.0, 5.0, None, None)]
+
+
 def test_rate_check_says_when_odometry_disagrees_with_the_period():
     from kobuki_mrac.app.sync import RateCheck
     rc = RateCheck(20_000_000, window=25)

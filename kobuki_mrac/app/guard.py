@@ -44,6 +44,7 @@ from dataclasses import dataclass, fields
 import math
 from typing import NamedTuple
 
+from kobuki_mrac.core.fields import documented
 from kobuki_mrac.core.model import wrap_angle
 
 __all__ = ['GuardConfig', 'OdomFields', 'Verdict', 'StampGate', 'OdomGuard', 'ReferenceGuard',
@@ -126,14 +127,31 @@ class GuardConfig:
 
     """
 
-    odom_frame: str = 'odom'
-    base_frame: str = ''
-    max_position: float = 1e4
-    max_speed: float = 10.0
-    max_yaw_rate: float = 20.0
-    future_tolerance: float = 1.0
-    jump_distance: float = 0.2
-    jump_yaw: float = 0.5
+    odom_frame: str = documented(
+        'odom', 'Frame the odometry pose and the reference must be in (header.frame_id); empty: '
+        'any.')
+    base_frame: str = documented(
+        '', 'Child frame the odometry must have (child_frame_id; also the frame of '
+        'kinematic/cmd_vel); empty: any.')
+    max_position: float = documented(
+        1e4, 'Odometry or reference with |x| or |y| beyond this is rejected [m].',
+        unit='m', lo=1.0, hi=1e7)
+    max_speed: float = documented(
+        10.0, 'Odometry, reference or u_c with |v| beyond this is rejected [m/s].',
+        unit='m/s', lo=0.1, hi=100.0)
+    max_yaw_rate: float = documented(
+        20.0, 'Odometry, reference or u_c with |w| beyond this is rejected [rad/s].',
+        unit='rad/s', lo=0.1, hi=200.0)
+    future_tolerance: float = documented(
+        1.0, 'A stamp ahead of the clock by more than this is rejected [s]; keep it above a '
+        "control period (lockstep) and the generator's preview.", unit='s', lo=0.0, hi=60.0)
+    jump_distance: float = documented(
+        0.2, 'Odometry further than this from the pose predicted from the last sample is a jump '
+        '(teleport, odometry reset): rejected until the next sample confirms it [m].',
+        unit='m', lo=0.01, hi=100.0)
+    jump_yaw: float = documented(
+        0.5, 'Heading difference from the prediction that is a jump [rad].',
+        unit='rad', lo=0.01, hi=math.pi)
 
     def __post_init__(self):
         for f in fields(self):

@@ -59,6 +59,8 @@ from dataclasses import dataclass, fields
 import math
 from typing import NamedTuple
 
+from kobuki_mrac.core.fields import documented
+
 __all__ = ['SupervisorParams', 'SupervisorStatus', 'AdaptationSupervisor', 'STATES']
 
 #: the supervisor's states: warm-up (pass-through until the estimator has shown it predicts the
@@ -105,19 +107,40 @@ class SupervisorParams:
 
     """
 
-    enabled: bool = True
-    window: float = 2.0
-    chatter_ratio: float = 40.0
-    tv_floor: tuple = (0.1, 0.5)
-    saturation_max: float = 0.75
-    prediction_error_max: tuple = (0.15, 0.35)
-    bound_fraction_max: float = 0.9
-    recover_time: float = 5.0
-    recover_time_max: float = 60.0
-    relapse_window: float = 10.0
-    max_relapses: int = 1
-    prediction_triggers: bool = False
-    warmup: float = 2.0
+    enabled: bool = documented(
+        True, 'Watch the adaptation and fall back to the fixed law, then the pass-through, on '
+        'evidence (kobuki_mrac.app.supervisor).')
+    window: float = documented(2.0, 'Evidence window [s].', unit='s', lo=0.1, hi=60.0)
+    chatter_ratio: float = documented(
+        40.0, 'Command total variation over that of u_c that counts as chatter [-].',
+        unit='-', lo=1.0, hi=1e6)
+    tv_floor: tuple = documented(
+        (0.1, 0.5), 'Smallest u_c total variation per second the ratio is taken against [m/s^2, '
+        'rad/s^2].', unit='m/s^2, rad/s^2', lo=0.0, hi=100.0)
+    saturation_max: float = documented(
+        0.75, 'Saturated fraction of the window that counts as failure [-].',
+        unit='-', lo=0.0, hi=1.0)
+    prediction_error_max: tuple = documented(
+        (0.15, 0.35), 'RMS one-step prediction error that counts as failure [m/s, rad/s].',
+        unit='m/s, rad/s', lo=0.0, hi=100.0)
+    bound_fraction_max: float = documented(
+        0.9, 'Fraction of the window with a time constant or DC gain on its bound that is '
+        'reported [-].', unit='-', lo=0.0, hi=1.0)
+    recover_time: float = documented(
+        5.0, 'Clear evidence needed to return to the adaptive law [s].',
+        unit='s', lo=0.0, hi=3600.0)
+    recover_time_max: float = documented(
+        60.0, 'Cap of the doubled recovery time [s].', unit='s', lo=0.0, hi=3600.0)
+    relapse_window: float = documented(
+        10.0, 'A failure this soon after a recovery doubles the recovery time [s].',
+        unit='s', lo=0.0, hi=3600.0)
+    max_relapses: int = documented(
+        1, 'Relapses in a row after which the fallback stays (latched).', lo=0, hi=100)
+    prediction_triggers: bool = documented(
+        False, 'Let the prediction error alone trigger a fallback (default: reported only).')
+    warmup: float = documented(
+        2.0, 'Clear evidence needed before the adaptive law engages at start [s] (the '
+        'pass-through until then); 0: start adaptive.', unit='s', lo=0.0, hi=600.0)
 
     def __post_init__(self):
         for name in ('enabled', 'prediction_triggers'):

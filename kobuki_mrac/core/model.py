@@ -35,6 +35,7 @@ from typing import NamedTuple, Optional
 import numpy as np
 
 from kobuki_mrac.core.angles import wrap_angle  # noqa: F401 (part of this module's API)
+from kobuki_mrac.core.fields import documented
 
 __all__ = [
     'Theta', 'KobukiGeometry', 'KobukiLimits', 'THETA_SET_NAMES', 'theta_set',
@@ -252,12 +253,22 @@ class KobukiLimits:
 
     """
 
-    v_max: float = 0.7
-    w_max: float = math.pi
-    a_max: Optional[float] = None
-    a_min: Optional[float] = None
-    alpha_max: Optional[float] = None
-    alpha_min: Optional[float] = None
+    v_max: float = documented(
+        0.7, 'Velocity limit |v| <= v_max [m/s] (.inf: none; Kobuki 0.7).', unit='m/s')
+    w_max: float = documented(
+        math.pi, 'Velocity limit |w| <= w_max [rad/s] (.inf: none; Kobuki pi).', unit='rad/s')
+    a_max: Optional[float] = documented(
+        None, 'Linear acceleration limit [m/s^2] (0: none; kobuki_core limiter 0.5).',
+        unit='m/s^2', lo=0.0, hi=1000.0)
+    a_min: Optional[float] = documented(
+        None, 'Linear deceleration limit [m/s^2] (0: none; kobuki_core limiter 0.6).',
+        unit='m/s^2', lo=0.0, hi=1000.0)
+    alpha_max: Optional[float] = documented(
+        None, 'Angular acceleration limit [rad/s^2] (0: none; kobuki_core limiter 3.5).',
+        unit='rad/s^2', lo=0.0, hi=1000.0)
+    alpha_min: Optional[float] = documented(
+        None, 'Angular deceleration limit [rad/s^2] (0: none; kobuki_core limiter 4.2).',
+        unit='rad/s^2', lo=0.0, hi=1000.0)
 
     def __post_init__(self):
         for f in fields(self):

@@ -55,6 +55,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from kobuki_mrac.core.fields import documented
 from kobuki_mrac.core.model import accel_limit, KobukiLimits, saturate, Theta, zoh_ideal_tuple
 from kobuki_mrac.core.rls import make_estimator, RlsGains
 
@@ -120,17 +121,33 @@ class MracGains:
 
     """
 
-    a_m: tuple = (12.0, 12.0)
-    b_m: tuple = None
-    q: tuple = (1.0, 1.0)
-    gamma: tuple = (5.0,) * 8
-    sigma: float = 0.2
-    dead_zone: float = 0.0
-    normalize: bool = True
-    delta_max: tuple = (2.0, 1.0, 1.0, 2.0, 2.0, 1.0, 1.0, 2.0)
-    indirect: bool = True
-    freeze_on_saturation: bool = True
-    feedforward: float = 1.0
+    a_m: tuple = documented(
+        (12.0, 12.0), 'Reference model poles (a_m1, a_m2) [1/s], > 0.',
+        unit='1/s', lo=0.0, hi=1000.0)
+    b_m: tuple = documented(
+        None, 'Reference model input gains [1/s]; [0, 0]: b_m = a_m (unity DC gain).',
+        unit='1/s', lo=0.0, hi=1000.0)
+    q: tuple = documented(
+        (1.0, 1.0), 'Diagonal of Q in A_m^T P + P A_m = -Q [-], > 0.',
+        unit='-', lo=0.0, hi=1e6)
+    gamma: tuple = documented(
+        (5.0,) * 8, 'Adaptation gains, diagonal of Gamma (m1 m2 m3 m4 l1 l2 l3 l4) [-].',
+        unit='-', lo=0.0, hi=1e7)
+    sigma: float = documented(
+        0.2, 'Leakage rate of the direct correction [1/s].', unit='1/s', lo=0.0, hi=1000.0)
+    dead_zone: float = documented(
+        0.0, 'No adaptation while |x - x_m| is below this [m/s, rad/s].',
+        unit='m/s, rad/s', lo=0.0, hi=10.0)
+    normalize: bool = documented(True, 'Normalize the adaptation by 1 + |u_c|^2 + |x|^2.')
+    delta_max: tuple = documented(
+        (2.0, 1.0, 1.0, 2.0, 2.0, 1.0, 1.0, 2.0), 'Projection box of the direct correction (8 '
+        'values) [-], > 0.', unit='-', lo=0.0, hi=100.0)
+    indirect: bool = documented(True, 'Follow the RLS estimate in theta_c^0 (combined scheme).')
+    freeze_on_saturation: bool = documented(
+        True, 'Stop adapting while the command saturates (anti-windup).')
+    feedforward: float = documented(
+        1.0, 'Weight of the command-rate feedforward of the sampled model [-].',
+        unit='-', lo=0.0, hi=1.0)
 
     @property
     def b_m_eff(self):

@@ -49,6 +49,7 @@ import math
 
 import numpy as np
 
+from kobuki_mrac.core.fields import documented
 from kobuki_mrac.core.model import Theta
 
 __all__ = ['RlsGains', 'RlsEstimator', 'DelaySearch', 'make_estimator', 'theta_to_arx',
@@ -108,19 +109,36 @@ class RlsGains:
 
     """
 
-    forgetting: float = 0.999
-    p0: float = 1.0
-    p_max: float = 10.0
-    min_regressor: float = 0.02
-    delay_steps: int = 1
-    tau_min: float = 0.02
-    tau_max: float = 5.0
-    gain_min: float = 0.2
-    gain_max: float = 5.0
-    coupling_max: float = 0.1
-    offset_max: float = 0.0
-    error_dead_zone: tuple = (0.0, 0.0)
-    delay_max: int = 3
+    forgetting: float = documented(
+        0.999, 'Exponential forgetting factor lambda [-].', unit='-', lo=0.5, hi=1.0)
+    p0: float = documented(
+        1.0, 'Initial covariance (times the identity) [-].', unit='-', lo=0.0, hi=1e6)
+    p_max: float = documented(
+        10.0, 'Bound on the covariance trace of each channel [-].', unit='-', lo=0.0, hi=1e6)
+    min_regressor: float = documented(
+        0.02, 'Regressor norm below which a sample is skipped [-].', unit='-', lo=0.0, hi=100.0)
+    delay_steps: int = documented(
+        1, 'Input delay in control periods (1 on a Kobuki).', lo=0, hi=10)
+    tau_min: float = documented(
+        0.02, 'Lower bound on the time constants theta1/theta4, theta2/theta6 [s].',
+        unit='s', lo=0.0, hi=100.0)
+    tau_max: float = documented(
+        5.0, 'Upper bound on the time constants [s].', unit='s', lo=0.0, hi=100.0)
+    gain_min: float = documented(
+        0.2, 'Lower bound on the DC gains 1/theta4, 1/theta6 [-].', unit='-', lo=0.0, hi=100.0)
+    gain_max: float = documented(
+        5.0, 'Upper bound on the DC gains [-].', unit='-', lo=0.0, hi=100.0)
+    coupling_max: float = documented(
+        0.1, 'Bound on |theta3| [s m/rad^2] and |theta5| [s/m].', lo=0.0, hi=100.0)
+    offset_max: float = documented(
+        0.0, 'Bound on the estimated input offset [m/s, rad/s]; 0: off.',
+        unit='m/s, rad/s', lo=0.0, hi=100.0)
+    error_dead_zone: tuple = documented(
+        (0.0, 0.0), 'No update while the one-step prediction error is below this, per channel '
+        '[m/s, rad/s]: the measurement noise level.', unit='m/s, rad/s', lo=0.0, hi=10.0)
+    delay_max: int = documented(
+        3, 'Identify the input delay online among 0..delay_max periods (0: use delay_steps '
+        'only).', lo=0, hi=10)
 
     def __post_init__(self):
         try:

@@ -73,6 +73,7 @@ from kobuki_mrac.app.schedule import StampGrid
 from kobuki_mrac.app.telemetry import Counters
 from kobuki_mrac.core.base import KobukiBase
 from kobuki_mrac.core.wheels import WheelBase
+from kobuki_mrac.nodes import parameters
 from kobuki_mrac.nodes import params
 from kobuki_mrac.nodes import qos
 from kobuki_mrac.nodes.convert import (all_finite, diagnostic_array, joint_state_message,
@@ -135,7 +136,7 @@ class FakeKobuki(Node):
         kwargs.setdefault('node_name', 'fake_kobuki')
         super().__init__(**kwargs)
         self.counters = Counters()
-        self._params = params.ParameterSet(self, self._check, self._apply)
+        self._params = parameters.ParameterSet(self, self._check, self._apply)
         self._params.declare(params.fake_specs())
         self._params.activate()
         v = self._params.values

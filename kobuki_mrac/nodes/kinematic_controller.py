@@ -68,6 +68,7 @@ from rclpy.node import Node
 from kobuki_mrac.app import topics
 from kobuki_mrac.app.kinematic_loop import KinematicCommand, KinematicLoop
 from kobuki_mrac.app.telemetry import Counters
+from kobuki_mrac.nodes import parameters
 from kobuki_mrac.nodes import params
 from kobuki_mrac.nodes import qos
 from kobuki_mrac.nodes.convert import (diagnostic_array, odometry_fields, twist_stamped_message,
@@ -94,7 +95,7 @@ class KinematicControllerNode(Node):
         kwargs.setdefault('node_name', 'kinematic_controller')
         super().__init__(**kwargs)
         self.counters = Counters()
-        self._params = params.ParameterSet(self, self._check, self._apply)
+        self._params = parameters.ParameterSet(self, self._check, self._apply)
         self._params.declare(params.kinematic_specs())
         self._params.activate()
         cfg = params.build_kinematic(self._params.values)

@@ -77,6 +77,7 @@ from kobuki_mrac.app.compensator_loop import (Command, CompensatorLoop, STATUS_N
 from kobuki_mrac.app.telemetry import Counters, Log
 from kobuki_mrac.app.velocity_request import (INPUT_MODES, RequestHolder, RequestPolicy,
                                               VELOCITY)
+from kobuki_mrac.nodes import parameters
 from kobuki_mrac.nodes import params
 from kobuki_mrac.nodes import qos
 from kobuki_mrac.nodes.convert import (diagnostic_array, labelled_array, odometry_fields,
@@ -104,7 +105,7 @@ class MracCompensatorNode(Node):
         kwargs.setdefault('node_name', 'mrac_compensator')
         super().__init__(**kwargs)
         self.counters = Counters()
-        self._params = params.ParameterSet(self, self._check, self._apply)
+        self._params = parameters.ParameterSet(self, self._check, self._apply)
         self._params.declare(params.mrac_specs())
         dropin = self._params.declare([
             params.Spec('input_mode', 'paired', 'paired: u_c on kinematic/cmd_vel paired with '

@@ -13,32 +13,27 @@
 # limitations under the License.
 
 """
-Parameters of the nodes: declaration, validation and the map to the core's configuration.
+The parameters of the four nodes and the map from their values to the core's configuration.
 
 Kept apart from the nodes (as Nav2's Regulated Pure Pursuit keeps its parameter handler) so
-that each node only says what to do with a validated configuration. The pattern:
+that each node only says what to do with a validated configuration; the framework that declares
+and validates them is :mod:`kobuki_mrac.nodes.parameters`. The pattern:
 
 1. A node declares explicit parameters only, grouped by namespace (``tangent.*``, ``dfl.*``,
-   ``mrac.*``, ``rls.*``, ``input.*``, ``limits.*``); their defaults come from the core's
-   dataclasses (one source of truth) and are safe on a real TurtleBot2 (the Kobuki limits, the
-   nominal Kobuki model, one lap after 5 s). There is no scenario on a node: the tools turn a
-   scenario into these parameters (:func:`kobuki_mrac.presets.scenario_parameters`) and each
-   preset is a YAML file under ``config/`` that states every value in force. Only the trajectory
-   generator has a structural parameter declared first: ``trajectory`` (the type), which
-   decides which shape parameters (``<type>.*``) exist.
-2. :class:`ParameterSet` registers ``add_on_set_parameters_callback`` (validation: the proposed
-   values, merged with the current ones, must build a valid core configuration; otherwise the
-   whole batch is rejected with the core's reason and nothing changes) and
-   ``add_post_set_parameters_callback`` (application: the node's ``apply(names)``).
-3. rclpy itself rejects changes of ``read_only`` parameters, type changes and values outside a
-   descriptor's ``FloatingPointRange``/``IntegerRange``, each with a reason.
-4. What a descriptor cannot express, :class:`ParameterSet` checks and the descriptor's
-   ``additional_constraints`` states: the allowed values of a string (``choices``) and the length
-   and element range of an array (ROS ranges apply to scalars only).
-
-Every parameter therefore has a range, a set of values, a type with a validation (bool, an
-array checked element-wise and by the core), or is read-only (test_hardening_parameters.py walks
-them all).
+   ``mrac.*``, ``rls.*``, ``supervisor.*``, ``input.*``, ``limits.*``); their defaults come
+   from the core's dataclasses (one source of truth) and are safe on a real TurtleBot2 (the
+   Kobuki limits, the nominal Kobuki model, one lap after 5 s). The ``mrac.*``, ``rls.*``,
+   ``supervisor.*`` and ``limits.*`` parameters are made from the fields of ``MracGains``,
+   ``RlsGains``, ``SupervisorParams`` and ``KobukiLimits``, whose metadata holds each one's
+   description, unit and range (:mod:`kobuki_mrac.core.fields`). There is no scenario on a
+   node: the tools turn a scenario into these parameters
+   (:func:`kobuki_mrac.presets.scenario_parameters`) and each preset is a YAML file under
+   ``config/`` that states every value in force. Only the trajectory generator has a structural
+   parameter declared first: ``trajectory`` (the type), which decides which shape parameters
+   (``<type>.*``) exist.
+2. Every parameter has a range, a set of values, a type with a validation (bool, an array
+   checked element-wise and by the core), or is read-only (test_hardening_parameters.py walks
+   them all).
 
 ROS parameters cannot hold ``None`` or an empty typed array, so optional values use sentinels:
 ``mrac.b_m = [0, 0]`` means ``b_m = a_m``; a negative time turns ``theta_change`` or a
@@ -48,9 +43,6 @@ disturbance off; ``command_timeout = 0`` and an acceleration limit of 0 mean non
 import dataclasses
 import math
 from typing import NamedTuple
-
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
 
 from kobuki_mrac.app.compensator_loop import MracConfig, THETA_C_NAMES, THETA_NAMES
 from kobuki_mrac.app.guard import GuardConfig
@@ -65,11 +57,12 @@ from kobuki_mrac.core.rls import RlsGains
 from kobuki_mrac.core.sim import KINEMATIC_CONTROLLERS, PLANTS
 from kobuki_mrac.core.trajectory import make_trajectory, TRAJECTORY_TYPES
 from kobuki_mrac.core.wheels import FLOORS, PID_PRESETS, WheelPlant
+from kobuki_mrac.nodes.parameters import dataclass_specs, Spec
 from kobuki_mrac.presets import (build_wheel_plant, DRIVER_COMMAND_TIMEOUT, effects_parameters,
                                  gains_from_parameters, limits_parameters, shape_fields,
                                  wheel_plant_parameters)
 
-__all__ = ['Spec', 'ParameterSet', 'DEFAULT_PERIOD', 'DEFAULT_TRAJECTORY',
+__all__ = ['DEFAULT_PERIOD', 'DEFAULT_TRAJECTORY',
            'limits_specs', 'build_limits', 'trajectory_kind_spec', 'trajectory_specs',
            'build_trajectory', 'TrajectoryConfig', 'kinematic_specs', 'build_kinematic',
            'KinematicConfig', 'mrac_specs', 'build_mrac', 'MracConfig', 'fake_specs',
@@ -87,196 +80,7 @@ STAMPED_SPEC_NAME = 'enable_stamped_cmd_vel'
 _DEFAULT_THETA = 'kobuki_nominal'
 
 
-class Spec(NamedTuple):
-    """
-    One parameter: name, default (its type fixes the ROS type), description with units, flags.
-
-    ``lo``/``hi`` give a descriptor range (inclusive) of a scalar, or the range of every element
-    of an array (checked by :class:`ParameterSet`, stated in ``additional_constraints``), whose
-    number of elements is ``length`` (default: that of the default value; -1: any number >= 1);
-    ``choices`` a set of allowed values (checked by :class:`ParameterSet`).
-    """
-
-    name: str
-    default: object
-    description: str
-    read_only: bool = False
-    lo: float = None
-    hi: float = None
-    choices: tuple = None
-    length: int = None
-
-
-def _is_array(spec):
-    return isinstance(spec.default, (list, tuple))
-
-
-def _array_length(spec):
-    """Return the number of elements of an array parameter (None: any number >= 1)."""
-    if spec.length == -1:
-        return None
-    return spec.length if spec.length is not None else len(spec.default)
-
-
-def _constraints(spec):
-    if spec.choices:
-        return f'one of: {", ".join(repr(c) for c in spec.choices)}'
-    if _is_array(spec) and not (spec.default and isinstance(spec.default[0], str)):
-        n = _array_length(spec)
-        text = f'{n} values' if n is not None else 'one or more values'
-        if spec.lo is not None:
-            text += f', each in [{spec.lo:g}, {spec.hi:g}]'
-        return text
-    return ''
-
-
-def _descriptor(spec):
-    desc = spec.description
-    if spec.choices:
-        desc = f'{desc} One of: {", ".join(str(c) for c in spec.choices)}.'
-    d = ParameterDescriptor(description=desc, read_only=spec.read_only,
-                            additional_constraints=_constraints(spec))
-    if (spec.lo is not None or spec.hi is not None) and not _is_array(spec):
-        if isinstance(spec.default, bool):
-            raise ValueError(f'{spec.name}: no range on a bool')
-        if isinstance(spec.default, int):
-            d.integer_range = [IntegerRange(from_value=int(spec.lo), to_value=int(spec.hi),
-                                            step=1)]
-        else:
-            d.floating_point_range = [FloatingPointRange(from_value=float(spec.lo),
-                                                         to_value=float(spec.hi), step=0.0)]
-    return d
-
-
-def _plain(value):
-    """Return a parameter value as plain Python (arrays as lists)."""
-    if isinstance(value, (str, bool, int, float)):
-        return value
-    return list(value)
-
-
-class ParameterSet:
-    """
-    The declared parameters of a node, validated as a whole on every change.
-
-    Parameters
-    ----------
-    node : rclpy.node.Node
-        The node.
-    check : callable
-        ``check(values)`` raises ``ValueError`` (with the reason) when the merged values do not
-        make a valid configuration.
-    apply : callable
-        ``apply(names)`` after a successful change of the parameters ``names``.
-
-    """
-
-    def __init__(self, node, check, apply):
-        self._node = node
-        self._check = check
-        self._apply = apply
-        self._specs = {}
-        self.values = {}
-        self._active = False
-
-    def declare(self, specs):
-        """
-        Declare parameters (before :meth:`activate`).
-
-        Returns
-        -------
-        dict
-            Their values (overrides applied).
-
-        """
-        out = {}
-        for spec in specs:
-            default = spec.default
-            if isinstance(default, tuple):
-                default = list(default)
-            if isinstance(default, list):
-                if not default:
-                    raise ValueError(f'{spec.name}: an array parameter needs a non-empty '
-                                     'default (its element type)')
-                if not isinstance(default[0], str):
-                    default = [float(x) for x in default]
-            p = self._node.declare_parameter(spec.name, default, _descriptor(spec))
-            self._specs[spec.name] = spec
-            self.values[spec.name] = out[spec.name] = _plain(p.value)
-        return out
-
-    def activate(self):
-        """
-        Validate the declared values and register the callbacks.
-
-        Raises
-        ------
-        ValueError
-            When the initial values are invalid (the node cannot start).
-
-        """
-        for name, value in self.values.items():
-            reason = self._value_error(name, value)
-            if reason:
-                raise ValueError(reason)
-        self._check(dict(self.values))
-        self._node.add_on_set_parameters_callback(self._on_set)
-        self._node.add_post_set_parameters_callback(self._post_set)
-        self._active = True
-
-    def _value_error(self, name, value):
-        spec = self._specs[name]
-        if spec.choices is not None and value not in spec.choices:
-            return (f'{name} = {value!r} is not one of '
-                    f'{", ".join(repr(c) for c in spec.choices)}')
-        if _is_array(spec) and not (spec.default and isinstance(spec.default[0], str)):
-            n = _array_length(spec)
-            if (n is not None and len(value) != n) or not value:
-                return f'{name} needs {n or "one or more"} values, got {len(value)}'
-            if spec.lo is not None:
-                bad = [x for x in value if not spec.lo <= x <= spec.hi]
-                if bad:
-                    return (f'{name}: every value must be in [{spec.lo:g}, {spec.hi:g}], got '
-                            f'{bad[0]!r}')
-        return None
-
-    def _on_set(self, params):
-        proposed = dict(self.values)
-        for p in params:
-            if p.name not in self._specs:
-                continue
-            value = _plain(p.value)
-            reason = self._value_error(p.name, value)
-            if reason:
-                return SetParametersResult(successful=False, reason=reason)
-            proposed[p.name] = value
-        try:
-            self._check(proposed)
-        except ValueError as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
-        return SetParametersResult(successful=True)
-
-    def _post_set(self, params):
-        names = []
-        for p in params:
-            if p.name in self._specs:
-                self.values[p.name] = _plain(p.value)
-                names.append(p.name)
-        if names:
-            self._apply(names)
-
-
 # --------------------------------------------------------------------------- limits, period
-
-_LIMIT_DOC = {
-    'v_max': 'Velocity limit |v| <= v_max [m/s] (.inf: none; Kobuki 0.7).',
-    'w_max': 'Velocity limit |w| <= w_max [rad/s] (.inf: none; Kobuki pi).',
-    'a_max': 'Linear acceleration limit [m/s^2] (0: none; kobuki_core limiter 0.5).',
-    'a_min': 'Linear deceleration limit [m/s^2] (0: none; kobuki_core limiter 0.6).',
-    'alpha_max': 'Angular acceleration limit [rad/s^2] (0: none; kobuki_core limiter 3.5).',
-    'alpha_min': 'Angular deceleration limit [rad/s^2] (0: none; kobuki_core limiter 4.2).',
-}
-
 
 def limits_specs():
     """
@@ -288,12 +92,9 @@ def limits_specs():
         ``limits.v_max``, ``limits.w_max`` and the optional acceleration limits.
 
     """
-    specs = []
-    for name, value in limits_parameters(KobukiLimits()).items():
-        key = name.split('.', 1)[1]
-        lo, hi = (None, None) if key in ('v_max', 'w_max') else (0.0, 1000.0)
-        specs.append(Spec(name, value, _LIMIT_DOC[key], read_only=True, lo=lo, hi=hi))
-    return specs
+    values = {name.split('.', 1)[1]: value
+              for name, value in limits_parameters(KobukiLimits()).items()}
+    return dataclass_specs('limits', KobukiLimits(), read_only=True, values=values)
 
 
 def build_limits(values):
@@ -340,28 +141,7 @@ def input_specs(compensator=False):
         Frames, plausibility bounds, the stamp tolerance, the jump thresholds.
 
     """
-    g = GuardConfig()
-    specs = [
-        Spec('input.odom_frame', g.odom_frame, 'Frame the odometry pose and the reference must '
-             'be in (header.frame_id); empty: any.', read_only=True),
-        Spec('input.base_frame', g.base_frame, 'Child frame the odometry must have '
-             '(child_frame_id; also the frame of kinematic/cmd_vel); empty: any.',
-             read_only=True),
-        Spec('input.max_position', g.max_position, 'Odometry or reference with |x| or |y| '
-             'beyond this is rejected [m].', lo=1.0, hi=1e7),
-        Spec('input.max_speed', g.max_speed, 'Odometry, reference or u_c with |v| beyond this '
-             'is rejected [m/s].', lo=0.1, hi=100.0),
-        Spec('input.max_yaw_rate', g.max_yaw_rate, 'Odometry, reference or u_c with |w| beyond '
-             'this is rejected [rad/s].', lo=0.1, hi=200.0),
-        Spec('input.future_tolerance', g.future_tolerance, 'A stamp ahead of the clock by more '
-             'than this is rejected [s]; keep it above a control period (lockstep) and the '
-             "generator's preview.", lo=0.0, hi=60.0),
-        Spec('input.jump_distance', g.jump_distance, 'Odometry further than this from the pose '
-             'predicted from the last sample is a jump (teleport, odometry reset): rejected '
-             'until the next sample confirms it [m].', lo=0.01, hi=100.0),
-        Spec('input.jump_yaw', g.jump_yaw, 'Heading difference from the prediction that is a '
-             'jump [rad].', lo=0.01, hi=math.pi),
-    ]
+    specs = dataclass_specs('input', GuardConfig(), read_only=('odom_frame', 'base_frame'))
     if compensator:
         specs.append(Spec('input.suspect_hold', 2.0, 'Adaptation stays frozen this long after '
                           'suspect odometry (non-finite, out of range, bad orientation, a jump) '
@@ -521,69 +301,6 @@ def build_kinematic(values):
 
 # --------------------------------------------------------------------------- mrac
 
-_MRAC_DOC = {
-    'a_m': ('Reference model poles (a_m1, a_m2) [1/s], > 0.', (0.0, 1000.0)),
-    'b_m': ('Reference model input gains [1/s]; [0, 0]: b_m = a_m (unity DC gain).',
-            (0.0, 1000.0)),
-    'q': ('Diagonal of Q in A_m^T P + P A_m = -Q [-], > 0.', (0.0, 1e6)),
-    'gamma': ('Adaptation gains, diagonal of Gamma (m1 m2 m3 m4 l1 l2 l3 l4) [-].',
-              (0.0, 1e7)),
-    'sigma': ('Leakage rate of the direct correction [1/s].', (0.0, 1000.0)),
-    'dead_zone': ('No adaptation while |x - x_m| is below this [m/s, rad/s].', (0.0, 10.0)),
-    'normalize': ('Normalize the adaptation by 1 + |u_c|^2 + |x|^2.', None),
-    'delta_max': ('Projection box of the direct correction (8 values) [-], > 0.',
-                  (0.0, 100.0)),
-    'indirect': ('Follow the RLS estimate in theta_c^0 (combined scheme).', None),
-    'freeze_on_saturation': ('Stop adapting while the command saturates (anti-windup).', None),
-    'feedforward': ('Weight of the command-rate feedforward of the sampled model [-].',
-                    (0.0, 1.0)),
-}
-
-_RLS_DOC = {
-    'forgetting': ('Exponential forgetting factor lambda [-].', (0.5, 1.0)),
-    'p0': ('Initial covariance (times the identity) [-].', (0.0, 1e6)),
-    'p_max': ('Bound on the covariance trace of each channel [-].', (0.0, 1e6)),
-    'min_regressor': ('Regressor norm below which a sample is skipped [-].', (0.0, 100.0)),
-    'delay_steps': ('Input delay in control periods (1 on a Kobuki).', (0, 10)),
-    'tau_min': ('Lower bound on the time constants theta1/theta4, theta2/theta6 [s].',
-                (0.0, 100.0)),
-    'tau_max': ('Upper bound on the time constants [s].', (0.0, 100.0)),
-    'gain_min': ('Lower bound on the DC gains 1/theta4, 1/theta6 [-].', (0.0, 100.0)),
-    'gain_max': ('Upper bound on the DC gains [-].', (0.0, 100.0)),
-    'coupling_max': ('Bound on |theta3| [s m/rad^2] and |theta5| [s/m].', (0.0, 100.0)),
-    'offset_max': ('Bound on the estimated input offset [m/s, rad/s]; 0: off.', (0.0, 100.0)),
-    'error_dead_zone': ('No update while the one-step prediction error is below this, per '
-                        'channel [m/s, rad/s]: the measurement noise level.', (0.0, 10.0)),
-    'delay_max': ('Identify the input delay online among 0..delay_max periods (0: use '
-                  'delay_steps only).', (0, 10)),
-}
-
-_SUPERVISOR_DOC = {
-    'enabled': ('Watch the adaptation and fall back to the fixed law, then the pass-through, '
-                'on evidence (kobuki_mrac.app.supervisor).', None),
-    'window': ('Evidence window [s].', (0.1, 60.0)),
-    'chatter_ratio': ('Command total variation over that of u_c that counts as chatter [-].',
-                      (1.0, 1e6)),
-    'tv_floor': ('Smallest u_c total variation per second the ratio is taken against '
-                 '[m/s^2, rad/s^2].', (0.0, 100.0)),
-    'saturation_max': ('Saturated fraction of the window that counts as failure [-].',
-                       (0.0, 1.0)),
-    'prediction_error_max': ('RMS one-step prediction error that counts as failure '
-                             '[m/s, rad/s].', (0.0, 100.0)),
-    'bound_fraction_max': ('Fraction of the window with a time constant or DC gain on its '
-                           'bound that is reported [-].', (0.0, 1.0)),
-    'recover_time': ('Clear evidence needed to return to the adaptive law [s].', (0.0, 3600.0)),
-    'recover_time_max': ('Cap of the doubled recovery time [s].', (0.0, 3600.0)),
-    'relapse_window': ('A failure this soon after a recovery doubles the recovery time [s].',
-                       (0.0, 3600.0)),
-    'max_relapses': ('Relapses in a row after which the fallback stays (latched).', (0, 100)),
-    'prediction_triggers': ('Let the prediction error alone trigger a fallback (default: '
-                            'reported only).', None),
-    'warmup': ('Clear evidence needed before the adaptive law engages at start [s] (the '
-               'pass-through until then); 0: start adaptive.', (0.0, 600.0)),
-}
-
-
 def _stamped_spec(what):
     return Spec(STAMPED_SPEC_NAME, False, f'{what} cmd_vel as geometry_msgs/TwistStamped '
                 'instead of Twist (the switch of Nav2 Jazzy).', read_only=True)
@@ -612,30 +329,9 @@ def mrac_specs():
              'Initial model estimate theta1..theta6 (default: the nominal Kobuki).',
              read_only=True, lo=-100.0, hi=100.0),
     ]
-    for f in dataclasses.fields(MracGains):
-        desc, rng = _MRAC_DOC[f.name]
-        val = getattr(g, f.name)
-        if f.name == 'b_m':
-            val = (0.0, 0.0) if val is None else val
-        if isinstance(val, tuple):
-            val = [float(x) for x in val]
-        lo, hi = rng if rng is not None else (None, None)
-        specs.append(Spec(f'mrac.{f.name}', val, desc, lo=lo, hi=hi))
-    r = RlsGains()
-    for f in dataclasses.fields(RlsGains):
-        desc, (lo, hi) = _RLS_DOC[f.name]
-        val = getattr(r, f.name)
-        if isinstance(val, tuple):
-            val = [float(x) for x in val]
-        specs.append(Spec(f'rls.{f.name}', val, desc, lo=lo, hi=hi))
-    sp = SupervisorParams()
-    for f in dataclasses.fields(SupervisorParams):
-        desc, rng = _SUPERVISOR_DOC[f.name]
-        val = getattr(sp, f.name)
-        if isinstance(val, tuple):
-            val = [float(x) for x in val]
-        lo, hi = rng if rng is not None else (None, None)
-        specs.append(Spec(f'supervisor.{f.name}', val, desc, lo=lo, hi=hi))
+    specs += dataclass_specs('mrac', g, values={'b_m': (0.0, 0.0)} if g.b_m is None else None)
+    specs += dataclass_specs('rls', RlsGains())
+    specs += dataclass_specs('supervisor', SupervisorParams())
     specs += [
         Spec('input_timeout', 0.3, 'Watchdog: when u_c or odom has not arrived for this long '
              '[s] (well under the 0.6 s of the driver), the adaptation freezes and a zero '

@@ -52,6 +52,7 @@ from std_srvs.srv import SetBool, Trigger
 from kobuki_mrac.app import topics
 from kobuki_mrac.app.schedule import ReferenceSchedule, Timeline
 from kobuki_mrac.app.telemetry import Counters
+from kobuki_mrac.nodes import parameters
 from kobuki_mrac.nodes import params
 from kobuki_mrac.nodes import qos
 from kobuki_mrac.nodes.convert import (diagnostic_array, ns_to_sec, path_message,
@@ -76,7 +77,7 @@ class TrajectoryGenerator(Node):
         kwargs.setdefault('node_name', 'trajectory_generator')
         super().__init__(**kwargs)
         self.counters = Counters()
-        self._params = params.ParameterSet(self, self._check, self._apply)
+        self._params = parameters.ParameterSet(self, self._check, self._apply)
         kind = self._params.declare([params.trajectory_kind_spec()])['trajectory']
         self._params.declare(params.trajectory_specs(kind))
         self._params.activate()
