@@ -41,6 +41,7 @@ from kobuki_mrac.bag.topics import ODOM_TYPES
 from kobuki_mrac.bag.topics import select_topic
 from kobuki_mrac.core.angles import quaternion_to_yaw
 from kobuki_mrac.core.kinematic import KinematicController
+from kobuki_mrac.core.loop import ControlStep
 from kobuki_mrac.core.model import KobukiLimits
 from kobuki_mrac.core.model import Theta
 from kobuki_mrac.core.model import theta_set
@@ -189,21 +190,19 @@ def replay(path, mode='mrac', theta0=None, limits=None, ref_topic=None, cmd_topi
 
     theta0 = theta0 or theta_set('kobuki_nominal')
     limits = limits or KobukiLimits()
-    kin = KinematicController(limits=limits)
-    comp = MracCompensator(theta0, mode, limits=limits, dt=dt)
     # the node's adaptation supervisor, so that the replay computes what the node computed
-    sup = AdaptationSupervisor(dt=dt)
+    step = ControlStep(KinematicController(limits=limits),
+                       MracCompensator(theta0, mode, limits=limits, dt=dt),
+                       AdaptationSupervisor(dt=dt))
     k0 = use[0]
-    comp.reset((float(series.odom_v[k0]), float(series.odom_w[k0])))
+    step.reset((float(series.odom_v[k0]), float(series.odom_w[k0])))
     rows = np.full((len(use), len(_COLUMNS)), np.nan)
     for i, k in enumerate(use.tolist()):
         r = refs[ir[k]]
         sample = RefSample(float(t[k]), *(float(z) for z in r))
         q = (float(series.odom_x[k]), float(series.odom_y[k]), float(series.odom_yaw[k]))
         x = (float(series.odom_v[k]), float(series.odom_w[k]))
-        ko = kin.update(float(t[k]), q, sample, x)
-        out = comp.update(float(t[k]), x, (ko.v_c, ko.w_c))
-        sup.update(float(t[k]), (ko.v_c, ko.w_c), out, comp)
+        ko, out = step.update(float(t[k]), q, x, sample)
         rows[i] = (t[k], q[0], q[1], q[2], x[0], x[1], r[0], r[1], r[2], r[3], r[4],
                    ko.v_c, ko.w_c, ko.e1, ko.e2, ko.e3, rec_v[k], rec_w[k], out.v_cmd,
                    out.w_cmd)

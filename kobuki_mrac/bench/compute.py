@@ -15,7 +15,8 @@
 """
 Section ``compute``: one control step of the core, timed in the closed loop of ``kobuki-eight``.
 
-``KinematicController.update`` plus ``MracCompensator.update`` (the RLS inside), timed with
+The closed-loop step of the simulator (:meth:`kobuki_mrac.core.loop.ControlStep.update`:
+``KinematicController.update`` plus ``MracCompensator.update``, the RLS inside), timed with
 ``time.perf_counter_ns``; the Martins compensator's step the same way, for comparison.
 """
 
@@ -23,6 +24,7 @@ import time
 
 import numpy as np
 
+from kobuki_mrac.core.loop import ControlStep
 from kobuki_mrac.core.martins import MartinsCompensator
 from kobuki_mrac.core.mrac import MracCompensator
 from kobuki_mrac.core.scenarios import get_scenario
@@ -57,20 +59,17 @@ def step_loop(steps, comp_factory):
     s0 = sc.start_state()
     base = make_base(sc)
     base.reset(s0)
-    kin = make_kinematic('tangent', sc.limits, dt)
-    comp = comp_factory(sc)
-    comp.reset((s0[3], s0[4]))
+    step = ControlStep(make_kinematic('tangent', sc.limits, dt), comp_factory(sc))
+    step.reset((s0[3], s0[4]))
+    update = step.update
     refs = [traj.sample(k * dt) for k in range(steps)]
     ns = np.empty(steps, dtype=np.int64)
     clock = time.perf_counter_ns
     for k in range(steps):
         t = k * dt
         m = base.measure()
-        q = (m[1], m[2], m[3])
-        x = (m[4], m[5])
         t0 = clock()
-        ko = kin.update(t, q, refs[k], x)
-        out = comp.update(t, x, (ko.v_c, ko.w_c))
+        _, out = update(t, (m[1], m[2], m[3]), (m[4], m[5]), refs[k])
         ns[k] = clock() - t0
         base.command(t, out.v_cmd, out.w_cmd)
         base.step(dt)

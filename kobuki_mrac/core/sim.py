@@ -33,6 +33,7 @@ import numpy as np
 from kobuki_mrac.core.base import BaseEffects, KobukiBase
 from kobuki_mrac.core.dfl import DflController
 from kobuki_mrac.core.kinematic import KinematicController
+from kobuki_mrac.core.loop import ControlStep
 from kobuki_mrac.core.martins import MartinsCompensator
 from kobuki_mrac.core.model import rk4_step, unicycle
 from kobuki_mrac.core.mrac import MODES, MracCompensator
@@ -319,21 +320,14 @@ def simulate(scenario, config=None, supervisor=None):
                                cfg.mrac_gains if cfg.mrac_gains is not None else sc.mrac_gains,
                                cfg.rls_gains if cfg.rls_gains is not None else sc.rls_gains,
                                sc.limits, dt)
-    comp.reset((s0[3], s0[4]))
-    kin.reset(s0[:3], s0[3:])
+    step = ControlStep(kin, comp, supervisor)
+    step.reset((s0[3], s0[4]), s0[:3])
     rows = []
     for k in range(n):
         t = k * dt
-        m = base.measure()
-        gt = base.ground_truth
-        q = (m[1], m[2], m[3])
-        x = (m[4], m[5])
         ref = traj.sample(t)
-        ko = kin.update(t, q, ref, x)
-        out = comp.update(t, x, (ko.v_c, ko.w_c))
-        if supervisor is not None:
-            supervisor.update(t, (ko.v_c, ko.w_c), out, comp)
-        base.command(t, out.v_cmd, out.w_cmd)
+        m, ko, out = step.drive(base, t, ref)
+        gt = base.ground_truth
         rows.append((t, gt[1], gt[2], gt[3], gt[4], gt[5], ref.x, ref.y, ref.yaw, ref.v,
                      ref.w, ko.v_c, ko.w_c, out.v_m, out.w_m, out.v_cmd, out.w_cmd)
                     + tuple(out.theta_hat) + tuple(out.theta_c)
