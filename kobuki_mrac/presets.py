@@ -37,7 +37,8 @@ from kobuki_mrac.core.model import KobukiLimits
 from kobuki_mrac.core.mrac import MracGains
 from kobuki_mrac.core.rls import RlsGains
 from kobuki_mrac.core.trajectory import Circle, Lemniscate, Line, RoundedSquare
-from kobuki_mrac.core.wheels import floor, Payload, pid_preset, PlantChange, WheelPlant
+from kobuki_mrac.core.wheels import (floor, Payload, pid_preset, PID_PRESETS, PlantChange,
+                                     WheelPlant)
 
 __all__ = ['DEFAULT_SCENARIO', 'NODE_NAMES', 'TRAJECTORY_CLASSES', 'trajectory_kind',
            'shape_fields', 'trajectory_parameters', 'limits_parameters', 'effects_parameters',
@@ -174,7 +175,7 @@ def wheel_plant_parameters(plant, events=()):
 
     """
     kind, gains = 'factory', 1.0
-    for k in ('factory', 'integral'):
+    for k in PID_PRESETS:
         pre = pid_preset(k)
         g = plant.pid.p / pre.p
         if dataclasses.replace(pre, p=pre.p * g, i=pre.i * g, d=pre.d * g, rate=plant.pid.rate,

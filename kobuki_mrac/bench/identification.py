@@ -26,6 +26,7 @@ import numpy as np
 from kobuki_mrac.core.rls import theta_to_arx
 from kobuki_mrac.core.sim import excite_open_loop
 from kobuki_mrac.core.wheels import floor as wheel_floor
+from kobuki_mrac.core.wheels import FLOORS
 from kobuki_mrac.core.wheels import Payload, step_response as wheel_step_response
 from kobuki_mrac.core.wheels import WheelBase, WheelPlant
 
@@ -97,7 +98,7 @@ def identification_configs():
 
     """
     out = []
-    for flr in ('hard', 'carpet'):
+    for flr in FLOORS:
         for load in (0.0, 5.0):
             label = f'{flr}, {load:g} kg'
             out.append((label, WheelPlant(floor=wheel_floor(flr),

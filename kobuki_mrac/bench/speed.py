@@ -32,7 +32,7 @@ from kobuki_mrac.bench.ros import default_domain_id, ring_node_classes
 from kobuki_mrac.bench.text import fmt
 from kobuki_mrac.core.metrics import tracking_metrics
 from kobuki_mrac.core.scenarios import get_scenario
-from kobuki_mrac.core.sim import SimConfig
+from kobuki_mrac.core.sim import PLANTS, SimConfig
 
 __all__ = ['run_lockstep', 'run_ring', 'run_speed']
 
@@ -161,7 +161,7 @@ def run_speed(lockstep_duration=60.0, offline_repeats=3, domain_id=None, lockste
     """
     out = {'offline': {}}
     sc = get_scenario('kobuki-eight')
-    for plant in ('wheels', 'theta'):
+    for plant in PLANTS:
         walls = []
         for _ in range(max(1, int(offline_repeats))):
             t0 = time.perf_counter()

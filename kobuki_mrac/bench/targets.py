@@ -22,6 +22,7 @@ from kobuki_mrac.bench.memory import TOOL_IMPORTS
 from kobuki_mrac.bench.simulation import ZERO_RMS
 from kobuki_mrac.bench.text import fmt, mm
 from kobuki_mrac.bench.tracking import RECOVERY_ERROR
+from kobuki_mrac.core.sim import PLANTS
 
 __all__ = ['TARGETS', 'BASELINES', 'LATENCY_TARGET', 'LATENCY_EVENTS_TARGETS',
            'LOCKSTEP_PERIOD_TARGET', 'evaluate_targets']
@@ -250,7 +251,7 @@ def evaluate_targets(results):
                     f'{ls["ring_round_us"]:.0f} us per round; see where_the_time_goes.lockstep')
         out.append(_target(name, ratio, f'<= {goal:g}', None if ratio is None else
                            ratio <= goal, note))
-        for plant in ('wheels', 'theta'):
+        for plant in PLANTS:
             goal = TARGETS[f'offline_rtf_{plant}']
             off = speed['offline'][plant]['real_time_factor']
             out.append(_target(f'offline simulator real-time factor ({plant} plant)', off,
