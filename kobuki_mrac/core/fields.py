@@ -24,10 +24,10 @@ description and its range in one place, and ``test_nodes_units`` fails on a fiel
 them.
 """
 
-from dataclasses import field, fields
+from dataclasses import field
 from typing import NamedTuple
 
-__all__ = ['FieldDoc', 'documented', 'field_doc', 'field_docs']
+__all__ = ['FieldDoc', 'documented', 'field_doc']
 
 
 class FieldDoc(NamedTuple):
@@ -103,21 +103,3 @@ def field_doc(f):
     if doc is None:
         raise ValueError(f'field {f.name} has no documentation (make it with documented())')
     return doc
-
-
-def field_docs(cls):
-    """
-    Return the documentation of every field of a dataclass, in field order.
-
-    Parameters
-    ----------
-    cls : type or object
-        A dataclass or an instance of one.
-
-    Returns
-    -------
-    dict
-        Field name -> :class:`FieldDoc`.
-
-    """
-    return {f.name: field_doc(f) for f in fields(cls)}

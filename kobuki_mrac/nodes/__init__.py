@@ -22,9 +22,10 @@ rclpy nodes of kobuki_mrac: thin ROS 2 wrappers over :mod:`kobuki_mrac.core`.
   optional lockstep mode that owns ``/clock``.
 - :mod:`.chain`: the four nodes and a trace recorder in one process.
 
-Shared pieces: :mod:`.qos` (QoS by role), :mod:`.params` (parameter declaration and
-validation), :mod:`.convert` (message <-> core conversions), :mod:`.runner` (``main()``,
-counted throttled logging). The decisions the nodes take (stamp matching, input checks,
+Shared pieces: :mod:`.qos` (QoS by role), :mod:`.parameters` (parameter declaration and
+validation), :mod:`.params` (the four nodes' parameters and the configurations they build),
+:mod:`.convert` (message <-> core conversions), :mod:`.runner` (``main()``, counted throttled
+logging). The decisions the nodes take (stamp matching, input checks,
 watchdogs, the trajectory clock, the fake base's reports) are in the ROS-free
 :mod:`kobuki_mrac.app`; the nodes declare parameters, convert messages and publish.
 """
