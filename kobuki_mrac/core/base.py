@@ -33,6 +33,7 @@ two can be compared with every effect on or off. Effects (:class:`BaseEffects`),
   velocities the PID tracks (the paper's section 5 second run).
 """
 
+import copy
 from dataclasses import dataclass, field, fields
 import math
 from typing import NamedTuple, Optional
@@ -496,6 +497,66 @@ class KobukiBase:
         """
         ui = (u[0], u[1], self.geometry.wheel_separation)
         self.s = _rk4_wheels(self.s, ui, self.theta_at(t), dt, self.substeps)
+
+    #: the attributes (lists) that hold the drive's state, copied by :meth:`fork`
+    _DRIVE_STATE = ('s',)
+
+    def fork(self):
+        """
+        Return an independent copy of the base (state, pending commands, noise generator).
+
+        Commanding and stepping the copy leaves this base as it is (an oracle's prediction).
+
+        Returns
+        -------
+        KobukiBase
+            Of the same class, in the same state.
+
+        """
+        fork = copy.copy(self)
+        for name in self._DRIVE_STATE:
+            setattr(fork, name, list(getattr(self, name)))
+        fork._pending = list(self._pending)
+        fork._odom = list(self._odom)
+        fork._rng = copy.deepcopy(self._rng)
+        return fork
+
+    def predict(self, t, commands, dt):
+        """
+        Return the drive's response to commands executed one per period, leaving the base as is.
+
+        The commands are what the drive executes (after the command path: delay, encoding and
+        limits are the caller's), from ``t`` on, one per period; the disturbances in force are
+        added as :meth:`step` adds them. An oracle's prediction (it reads the true state).
+
+        Parameters
+        ----------
+        t : float
+            Start [s] (the base's time).
+        commands : sequence of tuple
+            ``(v, w)`` executed during each period.
+        dt : float
+            Period [s].
+
+        Returns
+        -------
+        numpy.ndarray
+            One row per period: the mean forward speed over it (what the encoders report,
+            unquantized) and the yaw rate at its end (what the gyro reads, without noise or
+            bias).
+
+        """
+        fork = copy.copy(self)
+        for name in self._DRIVE_STATE:
+            setattr(fork, name, list(getattr(self, name)))
+        out = np.empty((len(commands), 2))
+        for j, u in enumerate(commands):
+            tj = t + j * dt
+            travel = 0.5 * (fork.s[5] + fork.s[6])
+            dv, dw = fork.disturbance_at(tj)
+            fork._advance(tj, (u[0] + dv, u[1] + dw), dt)
+            out[j] = ((0.5 * (fork.s[5] + fork.s[6]) - travel) / dt, fork.s[4])
+        return out
 
     @property
     def wheel_travel(self):

@@ -46,11 +46,18 @@ The base is built by a factory ``base_factory(theta, seed)`` returning an object
 ``command(t, v, w)``, ``step(dt)``, ``measure()`` interface of :class:`base.KobukiBase` (default:
 ``KobukiBase`` with every Kobuki effect on), so the same benchmark runs on another plant.
 
-For scale, each profile is also run with an *oracle* (:class:`OracleController`): the exact
-one-packet-ahead inverse of the true plant, with its true state and the command delay known,
-saturated at the velocity limits. It is no controller one can build (it knows the truth), but
-it shows what the velocity limits leave possible: on steps (``teleop-steps``) no controller
-can reach a new velocity within a packet, and the ratio the oracle reaches bounds every other.
+For scale, each profile is also run with an *oracle*: on the theta plant
+(:class:`OracleController`) the exact one-packet-ahead inverse of the true plant, with its true
+state and the command delay known, saturated at the velocity limits; on the wheel plant
+(:class:`WheelOracle`, which has no inverse in closed form) a receding-horizon least-squares
+controller on the true base's exact state, with the request one packet ahead (what the metric's
+delay shift allows). Neither is a controller one can build (they know the truth), but they show
+what the base and its limits leave possible. A second reference, :func:`request_floor`, needs no
+plant: a command answers a request from the next sample on, one sample later than the metric's
+shift, so a compensator that does not predict the requests misses every change of the held
+request by one sample, even on a perfect base. On unpredictable steps (``teleop-steps``) that
+floor binds every causal compensator: measured 0.63 / 0.56 of the pass-through without payload,
+0.58 / 0.52 with it, above the targets.
 
 ``python -m kobuki_mrac.core.velocity_profiles`` prints the table with PASS/MISS per profile;
 :func:`bench_section` returns it in the form of ``kobuki_mrac bench``'s targets.
@@ -63,17 +70,17 @@ from typing import NamedTuple
 
 import numpy as np
 
-from kobuki_mrac.core.base import BaseEffects, KobukiBase
+from kobuki_mrac.core.base import BaseEffects, decode_command, encode_command, KobukiBase
 from kobuki_mrac.core.model import KobukiLimits, theta_set
 from kobuki_mrac.core.mrac import MracCompensator, MracGains
 from kobuki_mrac.core.rls import RlsGains
 from kobuki_mrac.core.scenarios import PAYLOAD, PAYLOAD_FACTORS
 from kobuki_mrac.core.wheels import Payload, WheelBase, WheelPlant
 
-__all__ = ['OracleController', 'bench_section', 'PROFILE_NAMES', 'Profile', 'profiles',
-           'held_request', 'TrackRun', 'track', 'tracking_rms', 'ProfileResult', 'benchmark',
-           'kobuki_base', 'payload_theta',
-           'dropin_gains', 'format_table', 'TARGET_PAYLOAD', 'TARGET_NOMINAL', 'main']
+__all__ = ['OracleController', 'WheelOracle', 'request_floor', 'bench_section', 'PROFILE_NAMES',
+           'Profile', 'profiles', 'held_request', 'TrackRun', 'track', 'tracking_rms',
+           'ProfileResult', 'benchmark', 'kobuki_base', 'payload_theta', 'dropin_gains',
+           'format_table', 'TARGET_PAYLOAD', 'TARGET_NOMINAL', 'main']
 
 PROFILE_NAMES = ('nav2-ramps', 'rotate-in-place', 'stop-and-go', 'teleop-steps')
 #: ratio MRAC / pass-through required on every requested channel with the payload
@@ -338,6 +345,152 @@ class OracleController:
         return _Out(uv, uw)
 
 
+class WheelOracle:
+    """
+    The best a compensator could do on a base it knows exactly: model-predictive control on it.
+
+    No inverse of the wheel plant exists in closed form (motors, PID with its integral and
+    filter, quantized encoders in the loop, current limits), and the exact one-packet-ahead
+    inverse of its sampled response rings (the mean speed over a packet answers a command only
+    in part in its first packet). So the oracle is a receding-horizon least-squares controller
+    on the true base: at each sample it reads the base's exact state, predicts its free response
+    (:meth:`base.KobukiBase.predict`), and chooses the next ``moves`` commands (held after the
+    last) minimising, over ``horizon`` packets, the squared error to the request in force
+    ``preview`` packets later (the metric's delay shift: what the metric allows, no more; held
+    beyond) plus ``move_weight`` times the squared command changes; the response to a command
+    change is the base's own, measured once at an operating point. The command is cut to the
+    limits, and the int16 encoding's dead zones are respected (a command is sent as it is, as a
+    straight line or as a pure rotation, whichever the prediction says is best). It is no
+    controller one can build (it knows the true plant and one request ahead), but it bounds
+    what any compensator can reach on the metric.
+
+    Parameters
+    ----------
+    base : KobukiBase
+        The base it drives (state read through :meth:`base.KobukiBase.predict`).
+    limits : KobukiLimits
+        Command limits.
+    profile : Profile
+        The requests (for the one-packet preview).
+    dt : float
+        Period [s].
+    preview : int
+        Packets of preview (the metric's delay shift).
+    horizon, moves : int
+        Prediction horizon and free moves [packets].
+    move_weight : float
+        Weight of the squared command changes against the squared velocity errors.
+    operating_point : tuple of float
+        ``(v, w)`` at which the response to a command change is measured.
+
+    """
+
+    def __init__(self, base, limits, profile, dt=0.02, preview=1, horizon=8, moves=3,
+                 move_weight=0.3, operating_point=(0.2, 0.5)):
+        if not (1 <= moves <= horizon):
+            raise ValueError(f'need 1 <= moves <= horizon, got {moves}, {horizon}')
+        self.base = base
+        self.limits = limits
+        self.profile = profile
+        self.dt = float(dt)
+        self.preview = int(preview)
+        self.horizon = int(horizon)
+        self.moves = int(moves)
+        self._delay = int(base.effects.command_delay)
+        # commands the base will execute before the next one (its packet delay), decoded
+        self._queue = [(0.0, 0.0)] * self._delay
+        self._gain = self._sensitivity(operating_point)
+        m = self.moves
+        diff = np.eye(2 * m) - np.eye(2 * m, k=-2)
+        self._normal = self._gain.T @ self._gain + move_weight * diff.T @ diff
+
+    def _executed(self, u):
+        """Return what the base executes of the command ``u`` (encoding, its limits)."""
+        b = self.base
+        v, w = u
+        if b.effects.command_encoding:
+            sep = b.geometry.wheel_separation
+            v, w = decode_command(*encode_command(v, w, sep), sep)
+        lim = b.limits
+        return min(max(v, -lim.v_max), lim.v_max), min(max(w, -lim.w_max), lim.w_max)
+
+    def _sensitivity(self, op):
+        """Measure the response to command changes at a steady operating point."""
+        h, m, d, dt = self.horizon, self.moves, self._delay, self.dt
+        fork = self.base.fork()
+        for _ in range(100):  # 2 s: the wheel loops' integral has settled
+            fork.command(fork.t, *op)
+            fork.step(dt)
+        y0 = fork.predict(fork.t, [op] * (d + h), dt)[d:].ravel()
+        gain = np.zeros((2 * h, 2 * m))
+        step = (0.1, 0.5)  # above the firmware's tick quantization of the wheel speed
+        for j in range(m):
+            for i in (0, 1):
+                cmds = [op] * d
+                for k in range(h):
+                    u = list(op)
+                    if k >= j:
+                        u[i] += step[i]
+                    cmds.append(tuple(u))
+                gain[:, 2 * j + i] = (fork.predict(fork.t, cmds, dt)[d:].ravel() - y0) / step[i]
+        return gain
+
+    def update(self, t, x, u_c):
+        """Return the command for the sample at ``t`` (``x``, ``u_c`` unused: it knows)."""
+        h, d, dt = self.horizon, self._delay, self.dt
+        rv, rw = held_request(self.profile, [t + self.preview * dt])
+        r = np.tile((float(rv[0]), float(rw[0])), h)
+        u0 = self._queue[-1] if self._queue else self.base.executing
+        y0 = self.base.predict(t, self._queue + [u0] * h, dt)[d:].ravel()
+        du = np.linalg.solve(self._normal, self._gain.T @ (r - y0))
+        lim = self.limits
+        u = (min(max(u0[0] + du[0], -lim.v_max), lim.v_max),
+             min(max(u0[1] + du[1], -lim.w_max), lim.w_max))
+        first = self._gain[:, :2]
+        best = None
+        for cand in (u, (u[0], 0.0), (0.0, u[1])):
+            ex = self._executed(cand)
+            e = y0 + first @ (np.asarray(ex) - np.asarray(u0)) - r
+            cost = float(e @ e)
+            if best is None or cost < best[0]:
+                best = (cost, cand, ex)
+        _, cand, ex = best
+        if d:
+            self._queue = self._queue[1:] + [ex]
+        return _Out(float(cand[0]), float(cand[1]))
+
+
+def request_floor(profile, dt=0.02, delay_steps=1):
+    """
+    Return the RMS error of a perfect base behind a compensator that cannot predict requests.
+
+    A command answers a request from the next packet on (one sample after it is seen) and the
+    base executes it ``delay_steps`` packets later, while the metric shifts the request by
+    ``delay_steps`` only: every change of the held request shows one sample late, whatever the
+    base. On unpredictable requests (steps) no causal compensator does better; on ramps one that
+    extrapolates the request could.
+
+    Parameters
+    ----------
+    profile : Profile
+        The requests.
+    dt : float
+        Odometry period [s].
+    delay_steps : int
+        Command delay [samples] (unused: the floor is one sample whatever it is).
+
+    Returns
+    -------
+    tuple of float
+        ``(rms_v, rms_w)`` of the held request's change per sample.
+
+    """
+    n = int(math.floor(profile.duration / dt + 1e-9)) + 1
+    v, w = held_request(profile, np.arange(n) * dt)
+    dv, dw = np.diff(v), np.diff(w)
+    return float(np.sqrt(np.mean(dv * dv))), float(np.sqrt(np.mean(dw * dw)))
+
+
 def tracking_rms(run, delay_steps=1):
     """
     RMS of measured minus requested velocity, the request shifted by the command delay.
@@ -441,13 +594,17 @@ class ProfileResult(NamedTuple):
     ratio : tuple of float
         ``rms_mrac / rms_pass`` per channel.
     ratio_oracle : tuple of float
-        ``rms_oracle / rms_pass`` per channel (what the limits leave possible, for scale).
+        ``rms_oracle / rms_pass`` per channel: :class:`OracleController` on the theta plant,
+        :class:`WheelOracle` on the wheel plant (what any compensator can reach, for scale).
     requested : tuple of bool
         Whether each channel is ever requested (non-zero).
     target : float
         Ratio required on requested channels.
     status : str
         ``PASS`` or ``MISS``.
+    ratio_floor : tuple of float
+        :func:`request_floor` / pass-through per channel: what a perfect base behind a
+        compensator that does not predict the requests reaches.
 
     """
 
@@ -461,6 +618,7 @@ class ProfileResult(NamedTuple):
     requested: tuple
     target: float
     status: str
+    ratio_floor: tuple = (math.nan, math.nan)
 
 
 def wheel_base(payload, seed):
@@ -506,8 +664,8 @@ def benchmark(base_factory=None, seed=0, payloads=(False, True), names=PROFILE_N
     delay_steps : int
         Command delay of the base [samples], for the metric.
     plant : str
-        ``wheels`` (the default: :func:`wheel_base`; no oracle, its ratio is nan) or ``theta``
-        (``base_factory`` on the theta plant, with the oracle).
+        ``wheels`` (the default: :func:`wheel_base`, oracle :class:`WheelOracle`) or ``theta``
+        (``base_factory`` on the theta plant, oracle :class:`OracleController`).
 
     Returns
     -------
@@ -529,27 +687,27 @@ def benchmark(base_factory=None, seed=0, payloads=(False, True), names=PROFILE_N
             rms = {}
             for mode in ('kinematic', 'mrac', 'oracle'):
                 if plant_kind == 'wheels':
-                    if mode == 'oracle':
-                        rms[mode] = (math.nan, math.nan)
-                        continue
                     base = wheel_base(payload, seed)
                 else:
                     base = factory(plant, seed)
-                if mode == 'oracle':
+                if mode == 'oracle' and plant_kind == 'wheels':
+                    comp = WheelOracle(base, KobukiLimits(), prof, dt, preview=delay_steps)
+                elif mode == 'oracle':
                     comp = OracleController(base, KobukiLimits(), dt)
                 else:
                     comp = MracCompensator(theta0, mode, mg, rg, KobukiLimits(), dt)
                 run = track(prof, base, comp, dt)
                 rms[mode] = tracking_rms(run, delay_steps)
             requested = (any(v != 0.0 for v in prof.v), any(w != 0.0 for w in prof.w))
-            ratio, ratio_oracle = (tuple(m / p if p > 0.0 else math.inf
-                                         for m, p in zip(rms[k], rms['kinematic']))
-                                   for k in ('mrac', 'oracle'))
+            rms['floor'] = request_floor(prof, dt, delay_steps)
+            ratio, ratio_oracle, ratio_floor = (
+                tuple(m / p if p > 0.0 else math.inf for m, p in zip(rms[k], rms['kinematic']))
+                for k in ('mrac', 'oracle', 'floor'))
             target = TARGET_PAYLOAD if payload else TARGET_NOMINAL
             ok = all((r <= target) if req else (r <= 1.0) for r, req in zip(ratio, requested))
             out.append(ProfileResult(name, payload, prof.rate, rms['kinematic'], rms['mrac'],
                                      ratio, ratio_oracle, requested, target,
-                                     'PASS' if ok else 'MISS'))
+                                     'PASS' if ok else 'MISS', ratio_floor))
     return out
 
 
@@ -569,14 +727,16 @@ def format_table(results):
 
     """
     lines = ['| profile | payload | rate [Hz] | pass-through RMS v [m/s] / w [rad/s] | '
-             'MRAC RMS v / w | ratio v / w | oracle ratio v / w | target | status |',
-             '|---|---|---|---|---|---|---|---|---|']
+             'MRAC RMS v / w | ratio v / w | oracle ratio v / w | floor ratio v / w | target | '
+             'status |',
+             '|---|---|---|---|---|---|---|---|---|---|']
     for r in results:
         rv, rw = (f'{x:.2f}' + ('' if req else '*') for x, req in zip(r.ratio, r.requested))
         lines.append(f'| `{r.profile}` | {"5 kg" if r.payload else "none"} | {r.rate:.0f} | '
                      f'{r.rms_pass[0]:.4f} / {r.rms_pass[1]:.4f} | '
                      f'{r.rms_mrac[0]:.4f} / {r.rms_mrac[1]:.4f} | {rv} / {rw} | '
                      f'{r.ratio_oracle[0]:.2f} / {r.ratio_oracle[1]:.2f} | '
+                     f'{r.ratio_floor[0]:.2f} / {r.ratio_floor[1]:.2f} | '
                      f'<= {r.target:g} | **{r.status}** |')
     return '\n'.join(lines)
 
@@ -601,8 +761,9 @@ def bench_section(results=None):
     targets = []
     for r in results:
         req = [ch for ch, q in zip(('v', 'w'), r.requested) if q]
-        note = (f'oracle (exact inverse of the true plant, saturated) '
-                f'{r.ratio_oracle[0]:.2f} / {r.ratio_oracle[1]:.2f}')
+        note = (f'oracle (the true plant, one request ahead) '
+                f'{r.ratio_oracle[0]:.2f} / {r.ratio_oracle[1]:.2f}; floor without prediction '
+                f'{r.ratio_floor[0]:.2f} / {r.ratio_floor[1]:.2f}')
         if len(req) < 2:
             note += '; unrequested channel judged by ratio <= 1'
         targets.append({

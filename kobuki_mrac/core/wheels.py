@@ -658,6 +658,8 @@ class WheelBase(KobukiBase):
 
     """
 
+    _DRIVE_STATE = ('s', '_integ', '_e_prev', '_speed', '_pid_ticks', '_free')
+
     def __init__(self, plant=None, limits=None, effects=None, events=(), disturbances=(),
                  seed=0):
         self.plant = plant if plant is not None else WheelPlant()
