@@ -88,6 +88,7 @@
       # encoder velocities are means over the 20 ms period: (1 + exp(-a_m dt)) / 2, a_m = 20
       feedforward: 0.835
       freeze_on_saturation: true
+      handoff: 0.0
       gamma: [5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0]
       indirect: true
       normalize: true

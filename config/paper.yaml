@@ -84,6 +84,7 @@
       delta_max: [2.0, 1.0, 1.0, 2.0, 2.0, 1.0, 1.0, 2.0]
       feedforward: 1.0
       freeze_on_saturation: true
+      handoff: 0.0
       gamma: [1000.0, 1000.0, 1000.0, 1000.0, 1000.0, 1000.0, 1000.0, 1000.0]
       indirect: true
       normalize: true

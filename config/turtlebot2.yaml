@@ -89,6 +89,7 @@
       delta_max: [2.0, 1.0, 1.0, 2.0, 2.0, 1.0, 1.0, 2.0]
       feedforward: 0.909  # (1 + exp(-a_m dt)) / 2: encoder means lag half a period
       freeze_on_saturation: true
+      handoff: 0.0  # off: the paired mode tracks its own trajectory
       # the default: on the wheel plant's robustness family 10 chatters with a 40 ms speed filter
       gamma: [5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0]
       indirect: true

@@ -132,8 +132,10 @@ class CompensatorLoop:
         cfg = self.config = config
         self.counters = counters
         self.requests = requests
+        # behind a velocity source a channel requested at zero is not driven (MracCompensator)
         self.compensator = MracCompensator(cfg.theta0, cfg.mode, cfg.gains, cfg.rls,
-                                           cfg.limits, cfg.dt)
+                                           cfg.limits, cfg.dt,
+                                           hold_unrequested=requests is not None)
         self.supervisor = AdaptationSupervisor(cfg.supervisor, cfg.dt)
         self.odom = sync.StampedBuffer(capacity=100)
         self._pending = None  # (stamp_ns, frame, (v_c, w_c)) waiting for its odometry

@@ -25,7 +25,10 @@ compensator's loop runs once per odometry sample instead, on the request held at
   than ``RequestPolicy.timeout`` is stale: a silent source stops the base. A non-finite or
   implausible request (beyond ``RequestPolicy.max_request``, a broken source) is held as an
   explicit zero; a request beyond the velocity limits is scaled into them keeping its curvature
-  (:func:`kobuki_mrac.core.model.saturate`: the robot follows the same arc, slower).
+  (:func:`kobuki_mrac.core.model.saturate`: the robot follows the same arc, slower). Between
+  two requests of a source that ramps (a velocity smoother), the request in force moves on
+  along the ramp of its last messages (:func:`kobuki_mrac.core.request_ramp.on_ramp`); a
+  step, or the end of a ramp, is held.
 - :class:`VelocityLoop` runs :meth:`kobuki_mrac.core.mrac.MracCompensator.update` with
   ``u_c`` = the held request on each odometry sample, sends an explicit zero while no fresh
   request is held, and restarts the reference model from the measured velocity when requests
@@ -44,11 +47,13 @@ Usage::
     step = loop.step(t_odom, (v, w), now)   # on every odometry sample: send step.v, step.w
 """
 
+from collections import deque
 from dataclasses import dataclass, field
 import math
 from typing import NamedTuple, Optional
 
 from kobuki_mrac.core.model import KobukiLimits, saturate
+from kobuki_mrac.core.request_ramp import on_ramp
 
 __all__ = ['INPUT_MODES', 'PAIRED', 'VELOCITY', 'RequestPolicy', 'Offer', 'RequestHolder',
            'LoopStep', 'VelocityLoop', 'ACCEPTED', 'CLIPPED', 'NON_FINITE', 'IMPLAUSIBLE',
@@ -146,6 +151,7 @@ class RequestHolder:
         """Forget the held request (as if no source had ever published)."""
         self._held = None  # (v, w)
         self._rx = None  # receive time [s]
+        self._history = deque(maxlen=3)  # the last (rx, v, w) held, for the source's ramp
 
     @property
     def ever(self):
@@ -186,6 +192,7 @@ class RequestHolder:
         self.counts[status] += 1
         self._held = (hv, hw)
         self._rx = float(now)
+        self._history.append((self._rx, hv, hw))
         return Offer(status, hv, hw)
 
     def age(self, now):
@@ -198,8 +205,9 @@ class RequestHolder:
         """
         Return the request in force at ``now``.
 
-        A clock that went backwards (a restarted simulation) makes the held request fresh from
-        ``now`` on.
+        The last request, moved on along the source's ramp when its last increments agree
+        (:func:`kobuki_mrac.core.request_ramp.on_ramp`), inside the limits. A clock that went
+        backwards (a restarted simulation) makes the held request fresh from ``now`` on.
 
         Parameters
         ----------
@@ -217,9 +225,15 @@ class RequestHolder:
             return None
         if now < self._rx:
             self._rx = float(now)
+            self._history.clear()
+            self._history.append((self._rx,) + self._held)
         if now - self._rx > self.policy.timeout + 1e-9:
             return None
-        return self._held
+        v, w = on_ramp(self._history, now)
+        if (v, w) == self._held:
+            return self._held
+        v, w, _ = saturate(v, w, self.policy.limits)
+        return v, w
 
 
 class LoopStep(NamedTuple):
@@ -255,13 +269,16 @@ class VelocityLoop:
     Parameters
     ----------
     compensator : MracCompensator
-        The compensator (any mode; ``kinematic`` passes the request through).
+        The compensator (any mode; ``kinematic`` passes the request through). Switched to
+        drop-in behaviour: a channel requested at zero is not driven
+        (``MracCompensator.hold_unrequested``).
     holder : RequestHolder
         Where the requests are held.
 
     """
 
     def __init__(self, compensator, holder):
+        compensator.hold_unrequested = True
         self.compensator = compensator
         self.holder = holder
         self._needs_resume = True

@@ -117,6 +117,16 @@ class MracGains:
         with velocities averaged over the period, as encoder odometry gives them: the base then
         moves without lag behind ``u_c`` (on ``kobuki-eight`` with every Kobuki effect on, 1
         gives 1.29 mm RMS against odometry and ``(1 + phi) / 2`` 0.16 mm).
+    handoff : float
+        Time constant [s] >= 0 of the hand-off of the steady correction to the base's own
+        integral: the correction ``u_ref - u_c`` passes a first-order high-pass with it, so the
+        compensator shapes the transients and leaves the steady state to the firmware's wheel
+        loops. 0 (the default): off, the correction is static. A Kobuki's factory wheel loop
+        reaches about 80 % of a step within 40 ms and creeps to 100 % by its integral (about
+        1.4 s on the wheel plant); the first-order model fits the fast part (DC gain
+        ``1 / theta4`` about 0.87), so a static correction overdrives the base by ``theta4``
+        once the integral has caught up (the fixed law with the identified theta, behind a
+        velocity source: 2.1 x the pass-through's error on ramps).
 
     """
 
@@ -131,6 +141,7 @@ class MracGains:
     indirect: bool = True
     freeze_on_saturation: bool = True
     feedforward: float = 1.0
+    handoff: float = 0.0
 
     @property
     def b_m_eff(self):
@@ -163,7 +174,7 @@ class MracGains:
             object.__setattr__(self, name, vals)
         if not (isinstance(self.feedforward, (int, float)) and 0.0 <= self.feedforward <= 1.0):
             raise ValueError(f'feedforward must be in [0, 1], got {self.feedforward!r}')
-        for name in ('sigma', 'dead_zone'):
+        for name in ('sigma', 'dead_zone', 'handoff'):
             val = getattr(self, name)
             if not isinstance(val, (int, float)) or not math.isfinite(val) or val < 0.0:
                 raise ValueError(f'{name} must be finite and >= 0, got {val!r}')
@@ -255,11 +266,18 @@ class MracCompensator:
         Control period [s].
     excitation_every : int
         Compute the excitation measure every this many steps (it costs an eigenvalue problem).
+    hold_unrequested : bool
+        Send zero on a channel whose ``u_c`` is exactly zero (the drop-in mode behind a velocity
+        source; off in the paired mode). The firmware's wheel loops already hold a zero there;
+        the compensator would only turn sensor noise into motion (encoder ticks, gyro noise and
+        bias), and the int16 command encoding makes a small ``w`` beside a ``v`` at least
+        ``v / 32.767`` rad/s (its radius saturation). The estimator is told the zero that was
+        sent; the reference model follows the zero request.
 
     """
 
     def __init__(self, theta0, mode='mrac', gains=None, rls=None, limits=None, dt=0.02,
-                 excitation_every=25):
+                 excitation_every=25, hold_unrequested=False):
         if mode not in MODES:
             raise ValueError(f'unknown mode {mode!r}; known: {", ".join(MODES)}')
         if not (math.isfinite(dt) and dt > 0.0):
@@ -270,6 +288,7 @@ class MracCompensator:
         self.limits = limits if limits is not None else KobukiLimits()
         self.rls = make_estimator(theta0, dt, rls if rls is not None else RlsGains())
         self.excitation_every = int(excitation_every)
+        self.hold_unrequested = bool(hold_unrequested)
         self.set_gains(gains if gains is not None else MracGains())
         self.reset()
 
@@ -291,6 +310,8 @@ class MracCompensator:
         # (1 - c) / (1 - phi) periods, none at c = 1 (module doc)
         self._ff = (gains.feedforward, gains.feedforward)
         self._g = tuple((1.0 - p) * b / a for p, a, b in zip(self._phi, gains.a_m, gains.b_m_eff))
+        # hand-off of the steady correction to the base's integral: a high-pass on u_ref - u_c
+        self._handoff = math.exp(-self.dt / gains.handoff) if gains.handoff > 0.0 else None
 
     def set_rls_gains(self, rls_gains):
         """
@@ -354,6 +375,7 @@ class MracCompensator:
         # 1 + d steps ago, d the input delay (the RLS's delay_steps)
         self._hist = deque(maxlen=1 + self._delay_max())
         self._u_sent = (0.0, 0.0)
+        self._handoff_lp = [0.0, 0.0]  # low-pass of the correction (what the base took over)
         # no regression sample across the gap (the previous sample may be seconds old)
         self.rls.interrupt()
 
@@ -513,6 +535,19 @@ class MracCompensator:
             d1, d2 = self.rls.offset if direct else (0.0, 0.0)
             u1 = m1 * vc + m2 * wc - l1 * v - l2 * w + c1 * du1 / beta1 - d1
             u2 = m3 * vc + m4 * wc - l3 * v - l4 * w + c2 * du2 / beta2 - d2
+            if self._handoff is not None:
+                a, lp = self._handoff, self._handoff_lp
+                k1, k2 = u1 - vc, u2 - wc
+                u1, u2 = vc + k1 - lp[0], wc + k2 - lp[1]
+                lp[0] = a * lp[0] + (1.0 - a) * k1
+                lp[1] = a * lp[1] + (1.0 - a) * k2
+            if self.hold_unrequested:  # no drive on a channel nobody asked to move
+                if vc == 0.0:
+                    u1 = 0.0
+                    self._handoff_lp[0] = 0.0
+                if wc == 0.0:
+                    u2 = 0.0
+                    self._handoff_lp[1] = 0.0
         if not (math.isfinite(u1) and math.isfinite(u2)):
             u1, u2 = 0.0, 0.0
         lim = self.limits

@@ -538,6 +538,8 @@ _MRAC_DOC = {
     'freeze_on_saturation': ('Stop adapting while the command saturates (anti-windup).', None),
     'feedforward': ('Weight of the command-rate feedforward of the sampled model [-].',
                     (0.0, 1.0)),
+    'handoff': ('Time constant of the hand-off of the steady correction to the firmware '
+                'wheel integral (a high-pass on u_ref - u_c) [s]; 0: off.', (0.0, 100.0)),
 }
 
 _RLS_DOC = {
