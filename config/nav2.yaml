@@ -24,12 +24,14 @@
       v_max: 0.7
       w_max: 3.141592653589793
     mode: mrac
-    # the robot gains of config/turtlebot2.yaml (what the velocity-tracking benchmark measures)
+    # the robot gains of config/turtlebot2.yaml but no command-rate feedforward (what the
+    # velocity-tracking benchmark measures: kobuki_mrac.core.velocity_profiles.dropin_gains)
     mrac:
       a_m: [10.0, 10.0]
       dead_zone: 0.005
-      feedforward: 0.909  # (1 + exp(-a_m dt)) / 2: kobuki_node's velocities are encoder means
+      feedforward: 0.0  # none: it would differentiate the request held between samples
       gamma: [5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0]
+      handoff: 1.5  # [s] the steady correction handed to the firmware's integral (its creep)
       sigma: 0.5
     rls:
       delay_max: 3  # the delay is identified online among 0..3 packets

@@ -23,20 +23,34 @@ from kobuki_mrac.core import velocity_profiles as vp
 from kobuki_mrac.core.base import BaseEffects, KobukiBase
 from kobuki_mrac.core.model import KobukiLimits, theta_set
 
-#: measured (seed 0, KobukiBase with every Kobuki effect): MRAC / pass-through per channel
+#: measured (seed 0, KobukiBase with every Kobuki effect): MRAC / pass-through per channel. The
+#: drop-in settings are the wheel-level base's (config/nav2.yaml): on the theta model, which has
+#: no wheel integral to hand the steady correction off to and whose couplings no wheel loop
+#: rejects, they cost (the robot file's feedforward 0.909, no hand-off, every channel driven:
+#: nav2-ramps with payload 0.14 / 0.13, rotate-in-place with payload 0.36 / 0.09)
 MEASURED = {
-    ('nav2-ramps', False): (0.35, 0.15), ('nav2-ramps', True): (0.14, 0.13),
-    ('rotate-in-place', False): (17.15, 0.14), ('rotate-in-place', True): (0.25, 0.09),
-    ('stop-and-go', False): (0.32, 1.00), ('stop-and-go', True): (0.10, 0.96),
-    ('teleop-steps', False): (0.72, 0.71), ('teleop-steps', True): (0.71, 0.68),
+    ('nav2-ramps', False): (0.38, 0.45), ('nav2-ramps', True): (0.33, 0.31),
+    ('rotate-in-place', False): (1.00, 0.47), ('rotate-in-place', True): (1.07, 0.30),
+    ('stop-and-go', False): (0.39, 1.00), ('stop-and-go', True): (0.30, 1.00),
+    ('teleop-steps', False): (0.73, 0.82), ('teleop-steps', True): (0.72, 0.79),
 }
 
 
-#: measured on the wheel-level base (the default of the benchmark): the drop-in compensator
-#: does not beat the pass-through there (the README and the issue notes say so)
+#: measured on the wheel-level base (the default of the benchmark), MRAC / pass-through (v, w):
+#: under 1 on every channel (never worse), over the targets on every profile
 MEASURED_WHEELS = {
-    ('nav2-ramps', False): (1.14, 1.30), ('nav2-ramps', True): (0.92, 0.75),
-    ('teleop-steps', False): (0.97, 1.13), ('teleop-steps', True): (0.96, 1.01),
+    ('nav2-ramps', False): (0.811, 0.565), ('nav2-ramps', True): (0.824, 0.533),
+    ('rotate-in-place', False): (0.912, 0.577), ('rotate-in-place', True): (0.995, 0.553),
+    ('stop-and-go', False): (0.813, 1.0), ('stop-and-go', True): (0.822, 1.0),
+    ('teleop-steps', False): (0.976, 0.939), ('teleop-steps', True): (0.952, 0.961),
+}
+#: ... and the oracle (WheelOracle: the true base's state, one request ahead) on the requested
+#: channels (its unrequested ones are no bound: its v corrections stir w)
+ORACLE_WHEELS = {
+    ('nav2-ramps', False): (0.379, 0.196), ('nav2-ramps', True): (0.217, 0.133),
+    ('rotate-in-place', False): (None, 0.123), ('rotate-in-place', True): (None, 0.105),
+    ('stop-and-go', False): (0.202, None), ('stop-and-go', True): (0.183, None),
+    ('teleop-steps', False): (0.528, 0.589), ('teleop-steps', True): (0.656, 0.743),
 }
 
 
@@ -46,18 +60,59 @@ def results():
     return vp.benchmark(plant='theta')
 
 
-def test_wheel_plant_numbers_are_what_was_measured():
-    """
-    Check the wheel-level base: every row a MISS today, ratios as measured (1.5x fails).
+@pytest.fixture(scope='module')
+def wheel_results():
+    """Run the benchmark on the wheel-level base (what the README reports)."""
+    return vp.benchmark()
 
-    Measured ratios MRAC / pass-through (v, w) in MEASURED_WHEELS; none under the targets.
+
+def test_wheel_plant_numbers_are_what_was_measured(wheel_results):
     """
-    res = vp.benchmark(names=('nav2-ramps', 'teleop-steps'))
-    for r in res:
+    Check the wheel-level base: never worse than the pass-through, every target missed.
+
+    Bounds: 1.5x the measured ratios on requested channels (a 2x regression fails), and the
+    rule itself (<= 1) everywhere; the unrequested channels measured 0.91, 0.99 (v while
+    rotating in place: the command is zero, the rest is the encoder resolution) and 1.00 (w on
+    stop-and-go: the gyro's noise and bias, no command).
+    """
+    assert [(r.profile, r.payload) for r in wheel_results] == list(MEASURED_WHEELS)
+    for r in wheel_results:
         meas = MEASURED_WHEELS[(r.profile, r.payload)]
-        for got, m in zip(r.ratio, meas):
-            assert got <= 1.5 * m, (r.profile, r.payload, r.ratio)
+        for got, m, req in zip(r.ratio, meas, r.requested):
+            assert got <= 1.0, (r.profile, r.payload, r.ratio)
+            if req:
+                assert got <= 1.5 * m, (r.profile, r.payload, r.ratio)
         assert r.status == 'MISS'
+
+
+def test_wheel_oracle_bounds_and_the_floor(wheel_results):
+    """
+    The oracle reaches the ramps' targets, not the teleop steps'; the floor says why.
+
+    The floor (a perfect base behind a compensator that does not predict the requests) is the
+    requests' own: on teleop-steps 0.634 / 0.559 of the pass-through without payload, 0.576 /
+    0.517 with it, over the targets (0.5, 0.3) whatever the compensator; the oracle, one
+    request ahead on the true base, measured 0.53 / 0.59 and 0.66 / 0.74 there.
+    """
+    for r in wheel_results:
+        for got, m in zip(r.ratio_oracle, ORACLE_WHEELS[(r.profile, r.payload)]):
+            if m is not None:
+                assert got <= 1.5 * m, (r.profile, r.payload, r.ratio_oracle)
+        if r.profile in ('nav2-ramps', 'stop-and-go', 'rotate-in-place'):
+            assert all(o <= r.target for o, q in zip(r.ratio_oracle, r.requested) if q)
+        else:
+            assert all(o > r.target for o in r.ratio_oracle)
+            assert all(f > r.target for f in r.ratio_floor)
+    floor = {(r.profile, r.payload): r.ratio_floor for r in wheel_results}
+    assert floor[('teleop-steps', False)] == pytest.approx((0.634, 0.559), abs=5e-4)
+    assert floor[('teleop-steps', True)] == pytest.approx((0.5755, 0.517), abs=2e-4)
+
+
+def test_request_floor_is_one_sample_of_each_change():
+    p = vp.Profile('x', (0.0, 0.1), (0.0, 0.3), (0.0, -1.0), 0.2)
+    # held at 50 Hz over 0..0.2 s: 11 samples, one change of 0.3 / -1.0 among 10 differences
+    fv, fw = vp.request_floor(p)
+    assert fv == pytest.approx(0.3 / math.sqrt(10)) and fw == pytest.approx(1.0 / math.sqrt(10))
 
 
 def test_profiles_are_like_nav2_and_teleop():
@@ -116,11 +171,12 @@ def test_benchmark_numbers(results):
         rule = all((x <= r.target) if q else (x <= 1.0) for x, q in zip(r.ratio, r.requested))
         assert r.status == ('PASS' if rule else 'MISS')
     status = {(r.profile, r.payload): r.status for r in results}
-    # clear cases (stop-and-go without payload sits at w ratio 1.00: either side of the rule)
-    assert status[('nav2-ramps', False)] == status[('nav2-ramps', True)] == 'PASS'
-    assert status[('stop-and-go', True)] == status[('rotate-in-place', True)] == 'PASS'
+    # clear cases (the unrequested channels of stop-and-go and of rotate-in-place without
+    # payload are never commanded: exactly the pass-through's, ratio 1)
+    assert status[('nav2-ramps', False)] == status[('stop-and-go', True)] == 'PASS'
+    assert status[('nav2-ramps', True)] == 'MISS'  # 0.33 / 0.31 against 0.3
     assert status[('teleop-steps', False)] == status[('teleop-steps', True)] == 'MISS'
-    assert status[('rotate-in-place', False)] == 'MISS'  # the unrequested v channel
+    assert status[('rotate-in-place', True)] == 'MISS'  # v, unrequested: the theta3 coupling
     for r in results:
         # the oracle (true plant inverted, saturated) bounds what the limits leave possible
         assert all(o <= 1.0 + 1e-9 for o in r.ratio_oracle)
@@ -140,4 +196,6 @@ def test_benchmark_takes_any_base():
     def ideal(theta, seed):
         return KobukiBase(theta, KobukiLimits(), BaseEffects(command_delay=1), seed=seed)
     res = vp.benchmark(ideal, names=('nav2-ramps',), payloads=(True,), plant='theta')
-    assert len(res) == 1 and res[0].ratio[0] < 0.3
+    # measured 0.41 (v): the drop-in settings hand the steady correction off to a wheel
+    # integral this first-order base does not have
+    assert len(res) == 1 and res[0].ratio[0] < 1.5 * 0.41

@@ -73,12 +73,14 @@ import numpy as np
 from kobuki_mrac.core.base import BaseEffects, decode_command, encode_command, KobukiBase
 from kobuki_mrac.core.model import KobukiLimits, theta_set
 from kobuki_mrac.core.mrac import MracCompensator, MracGains
+from kobuki_mrac.core.request_ramp import on_ramp
 from kobuki_mrac.core.rls import RlsGains
 from kobuki_mrac.core.scenarios import PAYLOAD, PAYLOAD_FACTORS
 from kobuki_mrac.core.wheels import Payload, WheelBase, WheelPlant
 
 __all__ = ['OracleController', 'WheelOracle', 'request_floor', 'bench_section', 'PROFILE_NAMES',
-           'Profile', 'profiles', 'held_request', 'TrackRun', 'track', 'tracking_rms',
+           'Profile', 'profiles', 'held_request', 'requested_on_ramp', 'TrackRun', 'track',
+           'tracking_rms',
            'ProfileResult', 'benchmark', 'kobuki_base', 'payload_theta', 'dropin_gains',
            'format_table', 'TARGET_PAYLOAD', 'TARGET_NOMINAL', 'main']
 
@@ -260,7 +262,39 @@ class TrackRun(NamedTuple):
     w_cmd: np.ndarray
 
 
-def track(profile, base, compensator, dt=0.02):
+def requested_on_ramp(profile, t):
+    """
+    Return what a compensator holds at the times ``t``: the requests on the source's ramp.
+
+    :func:`held_request` moved on along the ramp of the last requests received
+    (:func:`kobuki_mrac.core.request_ramp.on_ramp`, as the drop-in mode's request holder does).
+
+    Parameters
+    ----------
+    profile : Profile
+        The requests.
+    t : array_like
+        Times [s].
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(v, w)``.
+
+    """
+    ts = np.asarray(profile.t)
+    t = np.asarray(t, dtype=float)
+    idx = np.searchsorted(ts, t + 1e-9, side='right') - 1
+    out = np.zeros((len(t), 2))
+    for k, (tk, i) in enumerate(zip(t, idx)):
+        if i >= 0:
+            hist = [(profile.t[j], profile.v[j], profile.w[j])
+                    for j in range(max(0, i - 2), i + 1)]
+            out[k] = on_ramp(hist, float(tk))
+    return out[:, 0], out[:, 1]
+
+
+def track(profile, base, compensator, dt=0.02, ramp=False):
     """
     Drive a base with a profile through a compensator, one update per odometry sample.
 
@@ -274,22 +308,26 @@ def track(profile, base, compensator, dt=0.02):
         Its ``kinematic`` mode is the pass-through baseline.
     dt : float
         Odometry (control) period [s].
+    ramp : bool
+        Give the compensator the requests on the source's ramp (:func:`requested_on_ramp`,
+        the drop-in mode) instead of held (the pass-through: the request straight to the base).
 
     Returns
     -------
     TrackRun
-        The samples.
+        The samples (``v_req``, ``w_req``: the held requests, what the metric compares with).
 
     """
     n = int(math.floor(profile.duration / dt + 1e-9)) + 1
     t = np.arange(n) * dt
     v_req, w_req = held_request(profile, t)
+    v_c, w_c = requested_on_ramp(profile, t) if ramp else (v_req, w_req)
     meas = np.empty((n, 2))
     cmd = np.empty((n, 2))
     for k in range(n):
         m = base.measure()
         x = (m.v, m.w)
-        out = compensator.update(t[k], x, (v_req[k], w_req[k]))
+        out = compensator.update(t[k], x, (v_c[k], w_c[k]))
         base.command(t[k], out.v_cmd, out.w_cmd)
         meas[k] = x
         cmd[k] = (out.v_cmd, out.w_cmd)
@@ -347,7 +385,7 @@ class OracleController:
 
 class WheelOracle:
     """
-    The best a compensator could do on a base it knows exactly: model-predictive control on it.
+    The best a compensator could do on a base it knows exactly: predictive control on it.
 
     No inverse of the wheel plant exists in closed form (motors, PID with its integral and
     filter, quantized encoders in the loop, current limits), and the exact one-packet-ahead
@@ -361,8 +399,9 @@ class WheelOracle:
     change is the base's own, measured once at an operating point. The command is cut to the
     limits, and the int16 encoding's dead zones are respected (a command is sent as it is, as a
     straight line or as a pure rotation, whichever the prediction says is best). It is no
-    controller one can build (it knows the true plant and one request ahead), but it bounds
-    what any compensator can reach on the metric.
+    controller one can build (it knows the true plant and one request ahead), but it bounds what
+    any compensator can reach on the metric's requested channels. Not on an unrequested one: its
+    corrections of v stir w through the firmware's tick-quantized wheel loops (stop-and-go).
 
     Parameters
     ----------
@@ -558,11 +597,14 @@ def dropin_gains():
     """
     Return the compensator settings of the drop-in configuration (``config/nav2.yaml``).
 
-    The robot settings of ``config/turtlebot2.yaml``: a_m = 10 1/s, Gamma = 5 (the default),
-    dead zone at the encoder noise level, sigma 0.5, feedforward ``(1 + phi) / 2`` for encoder
-    means, RLS with the one-packet delay first (searched among 0..3), forgetting 0.999 (the
-    default) and an error dead zone at 3x the noise. A test checks that the preset and these
-    agree.
+    The robot settings of ``config/turtlebot2.yaml`` (a_m = 10 1/s, Gamma = 5, the default;
+    dead zone at the encoder noise level, sigma 0.5; RLS with the one-packet delay first,
+    searched among 0..3, forgetting 0.999, the default, and an error dead zone at 3x the noise)
+    but no command-rate feedforward: it differentiates ``u_c``, which behind a 10-20 Hz source
+    is the request held between 50 Hz samples, a staircase that steps every 2-3 samples, so
+    each step of the request became a one-sample spike ``c du / beta`` of the command (on the
+    wheel plant, ``nav2-ramps`` without payload: MRAC / pass-through v / w 1.17 / 1.34 with the
+    robot file's 0.909, 1.00 / 0.80 with 0). A test checks that the preset and these agree.
 
     Returns
     -------
@@ -570,7 +612,8 @@ def dropin_gains():
         ``(MracGains, RlsGains)``.
 
     """
-    gains = MracGains(a_m=(10.0, 10.0), dead_zone=0.005, sigma=0.5, feedforward=0.909)
+    gains = MracGains(a_m=(10.0, 10.0), dead_zone=0.005, sigma=0.5, feedforward=0.0,
+                      handoff=1.5)
     rls = RlsGains(error_dead_zone=(0.005, 0.01))
     return gains, rls
 
@@ -694,9 +737,10 @@ def benchmark(base_factory=None, seed=0, payloads=(False, True), names=PROFILE_N
                     comp = WheelOracle(base, KobukiLimits(), prof, dt, preview=delay_steps)
                 elif mode == 'oracle':
                     comp = OracleController(base, KobukiLimits(), dt)
-                else:
-                    comp = MracCompensator(theta0, mode, mg, rg, KobukiLimits(), dt)
-                run = track(prof, base, comp, dt)
+                else:  # as the drop-in mode runs it
+                    comp = MracCompensator(theta0, mode, mg, rg, KobukiLimits(), dt,
+                                           hold_unrequested=True)
+                run = track(prof, base, comp, dt, ramp=mode == 'mrac')
                 rms[mode] = tracking_rms(run, delay_steps)
             requested = (any(v != 0.0 for v in prof.v), any(w != 0.0 for w in prof.w))
             rms['floor'] = request_floor(prof, dt, delay_steps)
