@@ -166,8 +166,12 @@ def markdown_report(results):
         parts.append('## Velocity tracking behind a velocity source (drop-in mode)\n')
         parts.append('RMS of the measured minus the requested velocity (requested shifted by '
                      'the one-packet delay), MRAC over pass-through, on the wheel-level base '
-                     'with every Kobuki effect on (the robot gains of config/nav2.yaml; the '
-                     "compensator's law, without the supervisor's warm-up).\n")
+                     'with every Kobuki effect on (the drop-in settings of config/nav2.yaml; '
+                     "the compensator's law, without the supervisor's warm-up). Oracle: "
+                     "predictive control on the true base's state, one request ahead; floor: "
+                     'a perfect base behind a compensator that does not predict the requests '
+                     '(each change of the request one sample late). Both as ratios to the '
+                     'pass-through; `*`: a channel never requested.\n')
         parts.append(vel['markdown'] + '\n')
     comp = results.get('compute')
     if comp:

@@ -600,11 +600,21 @@ def dropin_gains():
     The robot settings of ``config/turtlebot2.yaml`` (a_m = 10 1/s, Gamma = 5, the default;
     dead zone at the encoder noise level, sigma 0.5; RLS with the one-packet delay first,
     searched among 0..3, forgetting 0.999, the default, and an error dead zone at 3x the noise)
-    but no command-rate feedforward: it differentiates ``u_c``, which behind a 10-20 Hz source
-    is the request held between 50 Hz samples, a staircase that steps every 2-3 samples, so
-    each step of the request became a one-sample spike ``c du / beta`` of the command (on the
-    wheel plant, ``nav2-ramps`` without payload: MRAC / pass-through v / w 1.17 / 1.34 with the
-    robot file's 0.909, 1.00 / 0.80 with 0). A test checks that the preset and these agree.
+    with two changes for a Kobuki's wheel loops (measured on the wheel-level base, MRAC /
+    pass-through v / w on ``nav2-ramps`` without payload):
+
+    - no command-rate feedforward: its kick per change of ``u_c`` suits a base that answers as
+      the first-order model does, and the factory wheel loop rings instead (a step gives 0.71,
+      1.11, 0.59 of itself in the first three packets). Behind a 10-20 Hz source ``u_c``
+      changes in steps every 2-3 samples: 1.17 / 1.34 with the robot file's 0.909, 1.00 / 0.80
+      with 0; on the source's ramp (:func:`requested_on_ramp`), without the hand-off, 0.98 /
+      1.12 against 0.87 / 0.68;
+    - the hand-off of the steady correction to the firmware's integral after 1.5 s (the wheel
+      plant's creep from 80 % to 100 % of a step: about 1.4 s): with all the drop-in rules,
+      0.81 / 0.56 against 0.87 / 0.68 without it.
+
+    On the theta model (no wheel integral, couplings no wheel loop rejects) both cost: see
+    ``test/test_velocity_profiles.py``. A test checks that the preset and these agree.
 
     Returns
     -------
