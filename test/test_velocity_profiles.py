@@ -199,3 +199,27 @@ def test_benchmark_takes_any_base():
     # measured 0.41 (v): the drop-in settings hand the steady correction off to a wheel
     # integral this first-order base does not have
     assert len(res) == 1 and res[0].ratio[0] < 1.5 * 0.41
+
+
+@pytest.mark.parametrize('plant', ['theta', 'wheels'])
+def test_predict_is_the_drive_stepped_and_leaves_the_base_alone(plant):
+    """The oracle's prediction: what stepping a fork of the base gives, the base unchanged."""
+    from kobuki_mrac.core.wheels import WheelBase
+    base = (KobukiBase(theta_set('kobuki_nominal')) if plant == 'theta'
+            else WheelBase(effects=BaseEffects()))
+    for k in range(20):  # somewhere in motion
+        base.command(base.t, 0.2, 0.5)
+        base.step(0.02)
+    before = list(base.s)
+    cmds = [(0.3, -0.4), (0.1, 0.2), (0.0, 1.0)]
+    pred = base.predict(base.t, cmds, 0.02)
+    assert base.s == before
+    fork = base.fork()
+    for (v, w), row in zip(cmds, pred):
+        travel = 0.5 * (fork.s[5] + fork.s[6])
+        fork.command(fork.t, v, w)
+        fork.step(0.02)
+        assert row[0] == pytest.approx((0.5 * (fork.s[5] + fork.s[6]) - travel) / 0.02,
+                                       rel=1e-12, abs=1e-12)
+        assert row[1] == pytest.approx(fork.s[4], rel=1e-12, abs=1e-12)
+    assert base.s == before and fork.s != before
