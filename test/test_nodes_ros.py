@@ -107,7 +107,6 @@ def test_lockstep_runs_are_identical_and_faster_than_real_time(ctx, tmp_path):
 @pytest.mark.parametrize('kinematic, duration', [('tangent', 60.0), ('dfl', 30.0)])
 def test_chain_over_topics_matches_core_sim(ctx, kinematic, duration):
     from kobuki_mrac.core.base import BaseEffects
-    from kobuki_mrac.core.metrics import tracking_metrics
     from kobuki_mrac.core.scenarios import get_scenario
     from kobuki_mrac.app.simulation import simulate_supervised
     from kobuki_mrac.core.sim import SimConfig
@@ -120,17 +119,11 @@ def test_chain_over_topics_matches_core_sim(ctx, kinematic, duration):
     assert len(tr) == len(ref)
     np.testing.assert_array_equal(tr['t'], ref['t'])
     assert tr.meta['lockstep_timeouts'] == 0
-    if kinematic == 'tangent':
-        # the same rows as the simulator, every column, to rounding (the yaw goes through a
-        # quaternion): measured 2.1e-14 at most over the 60 s; asserted 1e-12
-        np.testing.assert_allclose(tr.data, ref.data, rtol=0.0, atol=1e-12)
-        return
-    # dfl gets dv_r from central differences of the reference samples, the simulator from the
-    # trajectory: the runs part (the chain's rows are not the simulator's). Odometry-tracking
-    # RMS measured 2.112 mm (chain) against 2.071 mm (simulator), 1.9 % apart; asserted 5 %
-    window = (min(sc.window[0], duration / 3.0), duration)
-    m_chain, m_sim = tracking_metrics(tr, window), tracking_metrics(ref, window)
-    assert m_chain['rms_position_odom'] == pytest.approx(m_sim['rms_position_odom'], rel=0.05)
+    # the same rows as the simulator, every column, to rounding (the yaw goes through a
+    # quaternion): measured 2.1e-14 at most over the 60 s (tangent) and 9.5e-15 over 12 s
+    # (dfl: the simulator derives dv_r, dw_r from the reference samples as the node does,
+    # core.trajectory.StreamedReference); asserted 1e-12
+    np.testing.assert_allclose(tr.data, ref.data, rtol=0.0, atol=1e-12)
 
 
 def test_mrac_beats_kinematic_only_on_a_pioneer_with_a_payload(ctx):

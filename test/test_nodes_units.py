@@ -48,6 +48,26 @@ def test_reference_exact_sample_and_central_difference():
     assert ref.ydd == pytest.approx(exact.ydd, abs=1e-3)
 
 
+def test_simulator_reference_is_what_the_node_derives_from_the_samples():
+    """The simulator's StreamedReference gives the node's lookup, every field, at every stamp."""
+    from kobuki_mrac.core.trajectory import StreamedReference
+    traj = Lemniscate()
+    buf = _grid(traj, 60)
+    streamed = StreamedReference(traj, 0.02)
+    worst = 0.0
+    for k in range(59):  # the last sample has no successor: the node waits
+        status, ref = buf.lookup(k * 20_000_000)
+        assert status == sync.EXACT
+        sim = streamed.sample(k * 0.02)
+        worst = max(worst, max(abs(a - b) for a, b in zip(ref, sim)))
+    # the first stamp has no predecessor: a forward difference in both
+    assert streamed.sample(0.0).dv == pytest.approx(
+        (traj.sample(0.02).v - traj.sample(0.0).v) / 0.02, rel=1e-12)
+    # rounding only (sample times k * 20 ms via ns against k * 0.02 s): measured 1.4e-15;
+    # asserted 1e-13 (the analytic dv_r the simulator used before differs by up to 8e-6)
+    assert worst <= 1e-13, worst
+
+
 def test_reference_interpolation_wait_stale_before():
     traj = Lemniscate()
     buf = _grid(traj, 50)

@@ -29,10 +29,9 @@ ROS-free (pure Python) so it is tested without a middleware.
 """
 
 import bisect
-import math
 
 from kobuki_mrac.core.model import wrap_angle
-from kobuki_mrac.core.trajectory import RefSample
+from kobuki_mrac.core.trajectory import unicycle_sample
 
 __all__ = ['StampedBuffer', 'ReferenceBuffer', 'RateCheck', 'EXACT', 'INTERPOLATED', 'WAIT',
            'STALE', 'EMPTY', 'BEFORE', 'ns_to_sec', 'sec_to_ns']
@@ -255,7 +254,7 @@ class ReferenceBuffer(StampedBuffer):
         t_s = stamp_ns * 1e-9
         if i == 0 and self._stamps[0] > stamp_ns:
             s, (x, y, yaw, v, w) = self.item(0)
-            return BEFORE, _sample(t_s, x, y, yaw, v, w, 0.0, 0.0)
+            return BEFORE, unicycle_sample(t_s, x, y, yaw, v, w, 0.0, 0.0)
         ts, vals = self._stamps, self._values
         if ts[i] == stamp_ns:
             lo, hi = max(i - 1, 0), i + 1  # hi exists: newest > stamp
@@ -263,7 +262,7 @@ class ReferenceBuffer(StampedBuffer):
             h = (ts[hi] - ts[lo]) * 1e-9
             dv = (vals[hi][3] - vals[lo][3]) / h
             dw = (vals[hi][4] - vals[lo][4]) / h
-            return EXACT, _sample(t_s, x, y, yaw, v, w, dv, dw)
+            return EXACT, unicycle_sample(t_s, x, y, yaw, v, w, dv, dw)
         a, b = i - 1, i
         ta, tb = ts[a], ts[b]
         f = (stamp_ns - ta) / (tb - ta)
@@ -271,12 +270,6 @@ class ReferenceBuffer(StampedBuffer):
         xb, yb, yawb, vb, wb = vals[b]
         h = (tb - ta) * 1e-9
         yaw = wrap_angle(yawa + f * wrap_angle(yawb - yawa))
-        return INTERPOLATED, _sample(t_s, xa + f * (xb - xa), ya + f * (yb - ya), yaw,
-                                     va + f * (vb - va), wa + f * (wb - wa),
-                                     (vb - va) / h, (wb - wa) / h)
-
-
-def _sample(t, x, y, yaw, v, w, dv, dw):
-    c, s = math.cos(yaw), math.sin(yaw)
-    return RefSample(t, x, y, yaw, v, w, dv, dw, v * c, v * s,
-                     dv * c - v * w * s, dv * s + v * w * c)
+        return INTERPOLATED, unicycle_sample(t_s, xa + f * (xb - xa), ya + f * (yb - ya), yaw,
+                                             va + f * (vb - va), wa + f * (wb - wa),
+                                             (vb - va) / h, (wb - wa) / h)

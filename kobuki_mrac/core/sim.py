@@ -37,6 +37,7 @@ from kobuki_mrac.core.loop import ControlStep
 from kobuki_mrac.core.martins import MartinsCompensator
 from kobuki_mrac.core.model import rk4_step, unicycle
 from kobuki_mrac.core.mrac import MODES, MracCompensator
+from kobuki_mrac.core.trajectory import StreamedReference
 from kobuki_mrac.core.wheels import WheelBase
 
 __all__ = ['TRACE_COLUMNS', 'KINEMATIC_CONTROLLERS', 'CONTROLLERS', 'PLANTS', 'Trace',
@@ -305,7 +306,7 @@ def simulate(scenario, config=None, supervisor=None):
     dt = sc.dt
     duration = cfg.duration if cfg.duration is not None else sc.duration
     n = int(round(duration / dt)) + 1
-    traj = sc.trajectory()
+    traj = StreamedReference(sc.trajectory(), dt)  # what the node derives from the samples
     s0 = sc.start_state()
     if cfg.perfect_plant:
         base = _PerfectBase(s0)

@@ -27,7 +27,7 @@ from typing import NamedTuple
 import numpy as np
 
 __all__ = ['RefSample', 'TrajectoryCheck', 'Circle', 'Lemniscate', 'RoundedSquare', 'Line',
-           'make_trajectory', 'TRAJECTORY_TYPES']
+           'make_trajectory', 'TRAJECTORY_TYPES', 'unicycle_sample', 'StreamedReference']
 
 
 class RefSample(NamedTuple):
@@ -62,6 +62,102 @@ class RefSample(NamedTuple):
     yd: float
     xdd: float
     ydd: float
+
+
+def unicycle_sample(t, x, y, yaw, v, w, dv, dw):
+    """
+    Return the reference sample of a forward-driving unicycle from its pose, inputs and rates.
+
+    What a receiver of the reference over topics can rebuild (``nav_msgs/Odometry`` carries
+    the pose and the inputs, no acceleration): ``xd = v cos(yaw)``, ``yd = v sin(yaw)``,
+    ``xdd = dv cos(yaw) - v w sin(yaw)``, ``ydd = dv sin(yaw) + v w cos(yaw)``.
+
+    Parameters
+    ----------
+    t : float
+        Time [s].
+    x, y, yaw : float
+        Pose [m, m, rad].
+    v, w : float
+        Inputs [m/s, rad/s].
+    dv, dw : float
+        Their rates [m/s^2, rad/s^2].
+
+    Returns
+    -------
+    RefSample
+        The sample.
+
+    """
+    c, s = math.cos(yaw), math.sin(yaw)
+    return RefSample(t, x, y, yaw, v, w, dv, dw, v * c, v * s,
+                     dv * c - v * w * s, dv * s + v * w * c)
+
+
+class StreamedReference:
+    """
+    A trajectory as the kinematic controller node receives it: samples on a grid of stamps.
+
+    The node gets each sample's pose and inputs only, and derives the rest
+    (:class:`kobuki_mrac.app.sync.ReferenceBuffer`): ``dv, dw`` by central differences of the
+    neighbouring samples (a forward difference at the first sample of the stream, ``t = 0``),
+    the path derivatives by :func:`unicycle_sample`. The simulator samples the trajectory
+    through this class, so that a law that uses them (``dfl``) gets the numbers the node gets
+    (the pose and the inputs are the trajectory's, unchanged).
+
+    Parameters
+    ----------
+    trajectory : object
+        Anything with ``sample(t)`` returning a :class:`RefSample`.
+    dt : float
+        Grid period [s], > 0 (the control period).
+
+    """
+
+    def __init__(self, trajectory, dt):
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f'grid period dt must be finite and > 0, got {dt!r}')
+        self.trajectory = trajectory
+        self.dt = float(dt)
+        # the node's divisor: the stamp difference in integer nanoseconds, then seconds
+        self._period_ns = int(round(self.dt * 1e9))
+        self._cache = {}
+
+    @property
+    def period(self):
+        """Return the trajectory's lap [s]."""
+        return self.trajectory.period
+
+    def _grid(self, k):
+        """Return the trajectory's sample at grid point ``k``."""
+        r = self._cache.get(k)
+        if r is None:
+            r = self.trajectory.sample(k * self.dt)
+        return r
+
+    def sample(self, t):
+        """
+        Sample the reference at ``t`` as the node derives it.
+
+        Parameters
+        ----------
+        t : float
+            Time [s]; the neighbours are the grid points around ``round(t / dt)``.
+
+        Returns
+        -------
+        RefSample
+            The trajectory's pose and inputs at ``t``; ``dv, dw`` and the path derivatives
+            from the neighbouring grid samples.
+
+        """
+        k = int(round(t / self.dt))
+        lo = k - 1 if k > 0 else k
+        a, b = self._grid(lo), self._grid(k + 1)
+        r = self._grid(k) if t == k * self.dt else self.trajectory.sample(t)
+        self._cache = {lo: a, k: r, k + 1: b} if t == k * self.dt else {lo: a, k + 1: b}
+        h = ((k + 1 - lo) * self._period_ns) * 1e-9
+        return unicycle_sample(t, r.x, r.y, r.yaw, r.v, r.w, (b.v - a.v) / h, (b.w - a.w) / h)
 
 
 class TrajectoryCheck(NamedTuple):
