@@ -36,6 +36,7 @@ import numpy as np
 
 from kobuki_mrac.core.angles import wrap_angle  # noqa: F401 (part of this module's API)
 from kobuki_mrac.core.fields import documented
+from kobuki_mrac.core.names import lookup
 
 __all__ = [
     'Theta', 'KobukiGeometry', 'KobukiLimits', 'THETA_SET_NAMES', 'theta_set',
@@ -196,10 +197,7 @@ def theta_set(name):
         The parameter set.
 
     """
-    sets = _theta_sets()
-    if name not in sets:
-        raise ValueError(f'unknown theta set {name!r}; known: {", ".join(sorted(sets))}')
-    return sets[name]
+    return lookup(_theta_sets(), name, 'theta set')
 
 
 @dataclass(frozen=True)

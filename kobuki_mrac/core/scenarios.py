@@ -26,6 +26,7 @@ from typing import Callable
 from kobuki_mrac.core.base import BaseEffects, scheduled_theta, StepDisturbance, ThetaChange
 from kobuki_mrac.core.model import KobukiLimits, Theta, theta_set
 from kobuki_mrac.core.mrac import MracGains, PAPER_GAINS
+from kobuki_mrac.core.names import lookup
 from kobuki_mrac.core.rls import PAPER_RLS, RlsGains
 from kobuki_mrac.core.trajectory import Circle, Lemniscate, RoundedSquare
 from kobuki_mrac.core.wheels import (BatteryRamp, Body, floor, Lift, Obstacle, Payload,
@@ -256,10 +257,7 @@ def get_scenario(name):
         The scenario.
 
     """
-    sc = _scenarios()
-    if name not in sc:
-        raise ValueError(f'unknown scenario {name!r}; known: {", ".join(sc)}')
-    return sc[name]
+    return lookup(_scenarios(), name, 'scenario')
 
 
 def robustness_family(base='kobuki-eight'):

@@ -67,6 +67,7 @@ import numpy as np
 
 from kobuki_mrac.core.base import BaseEffects, KobukiBase
 from kobuki_mrac.core.model import KobukiGeometry, KobukiLimits
+from kobuki_mrac.core.names import lookup
 
 __all__ = ['G', 'Motor', 'Gearbox', 'Body', 'Payload', 'Floor', 'FLOORS', 'FirmwarePid',
            'PID_PRESETS', 'WheelPlant', 'PlantChange', 'BatteryRamp', 'Obstacle', 'Lift',
@@ -281,10 +282,7 @@ def floor(name):
         The preset.
 
     """
-    presets = _floors()
-    if name not in presets:
-        raise ValueError(f'unknown floor {name!r}; known: {", ".join(FLOORS)}')
-    return presets[name]
+    return lookup(_floors(), name, 'floor')
 
 
 @dataclass(frozen=True)
@@ -374,10 +372,7 @@ def pid_preset(name):
         The preset.
 
     """
-    presets = _pid_presets()
-    if name not in presets:
-        raise ValueError(f'unknown PID preset {name!r}; known: {", ".join(PID_PRESETS)}')
-    return presets[name]
+    return lookup(_pid_presets(), name, 'PID preset')
 
 
 @dataclass(frozen=True)
