@@ -255,7 +255,12 @@ class StampGate:
         self.newest = stamp_ns
 
 
-def _check_pose(cfg, frame_id, child_frame_id, x, y, yaw, v, w, quat):
+def _check_pose(gate, cfg, valid_stamp, stamp_ns, frame_id, child_frame_id, x, y, yaw, v, w,
+                quat, now_ns):
+    # the checks of a reference or odometry sample in their order: stamp, frames, values,
+    # orientation, then the gate's verdict on the stamp (not recorded: the caller accepts)
+    if not valid_stamp:
+        return _reject(BAD_STAMP, 'invalid stamp')
     if cfg.odom_frame and frame_id != cfg.odom_frame:
         return _reject(WRONG_FRAME, f'frame_id {frame_id!r}, expected {cfg.odom_frame!r}')
     if child_frame_id is not None and cfg.base_frame and child_frame_id != cfg.base_frame:
@@ -273,7 +278,7 @@ def _check_pose(cfg, frame_id, child_frame_id, x, y, yaw, v, w, quat):
     norm = math.sqrt(sum(q * q for q in quat))
     if abs(norm - 1.0) > _NORM_TOL:
         return _reject(BAD_ORIENTATION, f'quaternion norm {norm:.6g}, not 1')
-    return None
+    return gate.check(stamp_ns, now_ns, cfg.future_tolerance)
 
 
 class ReferenceGuard:
@@ -314,12 +319,8 @@ class ReferenceGuard:
             The outcome.
 
         """
-        if not valid_stamp:
-            return _reject(BAD_STAMP, 'invalid stamp')
-        bad = _check_pose(cfg, frame_id, None, x, y, yaw, v, w, quat)
-        if bad is not None:
-            return bad
-        verdict = self.gate.check(stamp_ns, now_ns, cfg.future_tolerance)
+        verdict = _check_pose(self.gate, cfg, valid_stamp, stamp_ns, frame_id, None, x, y, yaw,
+                              v, w, quat, now_ns)
         if verdict.ok:
             self.gate.accept(stamp_ns)
         return verdict
@@ -379,12 +380,8 @@ class OdomGuard:
             The outcome.
 
         """
-        if not valid_stamp:
-            return _reject(BAD_STAMP, 'invalid stamp')
-        bad = _check_pose(cfg, frame_id, child_frame_id, x, y, yaw, v, w, quat)
-        if bad is not None:
-            return bad
-        verdict = self.gate.check(stamp_ns, now_ns, cfg.future_tolerance)
+        verdict = _check_pose(self.gate, cfg, valid_stamp, stamp_ns, frame_id, child_frame_id, x,
+                              y, yaw, v, w, quat, now_ns)
         if not verdict.ok:
             return verdict
         sample = (stamp_ns, x, y, yaw, v, w)
