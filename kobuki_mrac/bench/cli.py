@@ -83,6 +83,37 @@ def build_parser():
     return p
 
 
+def _ros_section(name, log, run):
+    """
+    Run a section that needs ROS: its results, or ``{'error': ...}`` (logged) when it cannot run.
+
+    Parameters
+    ----------
+    name : str
+        The section, for the log line.
+    log : callable
+        Takes one line.
+    run : callable
+        Takes nothing, returns the section's results (a dict).
+
+    Returns
+    -------
+    dict
+        What ``run`` returned; ``{'error': 'not available (...)'}`` on an ImportError (no
+        rclpy), ``{'error': str(exc)}`` on a RuntimeError.
+
+    """
+    try:
+        out = run()
+    except ImportError as exc:
+        out = {'error': f'not available ({exc})'}
+    except RuntimeError as exc:
+        out = {'error': str(exc)}
+    if 'error' in out:
+        log(f'{name}: {out["error"]}')
+    return out
+
+
 def run_bench(a, log=print):
     """
     Run the selected sections.
@@ -145,14 +176,8 @@ def run_bench(a, log=print):
             f'{res["compute"]["mrac"]["p99_us"]:.1f} us per step')
     if 'latency' in sections:
         secs = a.latency_seconds if a.latency_seconds is not None else (4.0 if q else 30.0)
-        try:
-            res['latency'] = run_latency(secs, a.domain_id, log=log)
-        except ImportError as exc:
-            res['latency'] = {'error': f'not available ({exc})'}
-        except RuntimeError as exc:
-            res['latency'] = {'error': str(exc)}
-        if 'error' in res['latency']:
-            log(f'latency: {res["latency"]["error"]}')
+        res['latency'] = _ros_section('latency', log,
+                                      lambda: run_latency(secs, a.domain_id, log=log))
     if 'speed' in sections:
         dur = a.lockstep_seconds if a.lockstep_seconds is not None else (5.0 if q else 60.0)
         try:
@@ -162,14 +187,8 @@ def run_bench(a, log=print):
             res['speed']['lockstep'] = {'available': False, 'reason': f'not available ({exc})'}
     if 'memory' in sections:
         secs = a.memory_seconds if a.memory_seconds is not None else (20.0 if q else 600.0)
-        try:
-            res['memory'] = run_memory(secs, 2.0, a.domain_id, log=log)
-        except ImportError as exc:
-            res['memory'] = {'error': f'not available ({exc})'}
-        except RuntimeError as exc:
-            res['memory'] = {'error': str(exc)}
-        if 'error' in res['memory']:
-            log(f'memory: {res["memory"]["error"]}')
+        res['memory'] = _ros_section('memory', log,
+                                     lambda: run_memory(secs, 2.0, a.domain_id, log=log))
     res['targets'] = evaluate_targets(res)
     res['where_the_time_goes'] = where_the_time_goes(res, res['targets'], q)
     explain_latency(res)
