@@ -169,21 +169,20 @@ class Throttle:
         self._last[key] = now
         return True
 
-    def warn(self, key, message):
-        """Log a warning unless one with the same key was logged within the period."""
+    def _log(self, key, counter, level, message):
         if not self._due(key):
             return False
-        self._counters.bump('log_warnings')
-        self._node.get_logger().warning(message)
+        self._counters.bump(counter)
+        getattr(self._node.get_logger(), level)(message)
         return True
+
+    def warn(self, key, message):
+        """Log a warning unless one with the same key was logged within the period."""
+        return self._log(key, 'log_warnings', 'warning', message)
 
     def error(self, key, message):
         """Log an error unless one with the same key was logged within the period."""
-        if not self._due(key):
-            return False
-        self._counters.bump('log_errors')
-        self._node.get_logger().error(message)
-        return True
+        return self._log(key, 'log_errors', 'error', message)
 
 
 def write_log(node, throttle, line):
