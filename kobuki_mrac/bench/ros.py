@@ -134,19 +134,12 @@ def ring_node_classes():
                 out.twist.twist = msg.twist
                 self._pub.publish(out)
 
-    class RingKinematic(Node):
+    class RingKinematic(relay_node_class('odom')):
         """Bare relay ``odom`` (Odometry) -> ``kinematic/cmd_vel`` (TwistStamped)."""
 
         def __init__(self, **kwargs):
-            super().__init__(kwargs.pop('node_name', 'bench_ring_kinematic'), **kwargs)
-            self._pub = self.create_publisher(TwistStamped, 'kinematic/cmd_vel', command)
-            self.create_subscription(Odometry, 'odom', self._cb, odometry)
-
-        def _cb(self, msg):
-            out = TwistStamped()
-            out.header = msg.header
-            out.twist = msg.twist.twist
-            self._pub.publish(out)
+            kwargs.setdefault('node_name', 'bench_ring_kinematic')
+            super().__init__(**kwargs)
 
     class RingCommand(Node):
         """Bare relay ``kinematic/cmd_vel`` -> ``cmd_vel`` (both TwistStamped)."""
