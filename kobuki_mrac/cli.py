@@ -208,6 +208,13 @@ def _add_sim_args(p):
     p.add_argument('--seed', type=int, default=0, help='noise seed (default 0)')
 
 
+def _add_paper_args(p):
+    # demo runs the paper reproduction where the node chain cannot run: the same options
+    p.add_argument('--out', default=None)
+    p.add_argument('--seed', type=int, default=0)
+    p.add_argument('--overwrite', action='store_true')
+
+
 def build_parser():
     """
     Build the argument parser.
@@ -238,9 +245,7 @@ def build_parser():
     p.set_defaults(func=_cmd_sim)
 
     p = sub.add_parser('paper', help="reproduce the paper's section 5")
-    p.add_argument('--out', default=None)
-    p.add_argument('--seed', type=int, default=0)
-    p.add_argument('--overwrite', action='store_true')
+    _add_paper_args(p)
     p.set_defaults(func=_cmd_paper)
 
     p = sub.add_parser('table', help="regenerate the README's results table")
@@ -251,9 +256,7 @@ def build_parser():
     p.set_defaults(func=_cmd_table)
 
     p = sub.add_parser('demo', help='what scripts/demo runs')
-    p.add_argument('--out', default=None)
-    p.add_argument('--seed', type=int, default=0)
-    p.add_argument('--overwrite', action='store_true')
+    _add_paper_args(p)
     p.set_defaults(func=_cmd_demo)
 
     for name, (module, func, helptext) in _DELEGATED.items():
