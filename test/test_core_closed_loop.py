@@ -30,10 +30,11 @@ from kobuki_mrac.app.simulation import simulate_supervised
 from kobuki_mrac.core.base import BaseEffects
 from kobuki_mrac.core.metrics import tracking_metrics
 from kobuki_mrac.core.model import KobukiLimits, theta_set
-from kobuki_mrac.core.mrac import MracGains
 from kobuki_mrac.core.rls import RlsGains
 from kobuki_mrac.core.scenarios import get_scenario
 from kobuki_mrac.core.sim import SimConfig, simulate
+
+from _mrac_bounds import check_estimates_bounded  # noqa: I100
 
 NOISE = BaseEffects(velocity_noise=(0.005, 0.01))
 
@@ -168,55 +169,21 @@ def test_kobuki_payload_mrac_beats_fixed_and_kinematic():
     assert mrac <= 0.011
 
 
-def _bounds():
-    """Return the bounds every estimate and controller parameter must respect (see below)."""
-    g, mg = RlsGains(), MracGains()
-    dt = get_scenario('kobuki-circle').dt
-    # RLS projection (rls._project): tau = theta1 / theta4 in [tau_min, tau_max],
-    # 1 / theta4 in [gain_min, gain_max], |theta3| <= coupling_max (same for 2, 6, 5).
-    # theta_c = theta_c^0(theta_hat) + delta (mrac.py), with |delta_i| <= delta_max_i and
-    # theta_c^0 from ideal_controller_params_zoh: m1 = (1 - phi) (b_m / a_m) / beta,
-    # l1 = (alpha - phi) / beta, beta = (1 - alpha) gain; over the projected set
-    # alpha in [exp(-dt / tau_min), exp(-dt / tau_max)] and gain >= gain_min, so
-    # beta >= beta_min = (1 - exp(-dt / tau_max)) gain_min; l2 = theta3 w, l3 = -theta5 w.
-    beta_min = (1.0 - math.exp(-dt / g.tau_max)) * g.gain_min
-    a_lo, a_hi = math.exp(-dt / g.tau_min), math.exp(-dt / g.tau_max)
-    m_max, l_max = [], []
-    for a, b in zip(mg.a_m, mg.b_m_eff):
-        phi = math.exp(-a * dt)
-        m_max.append((1.0 - phi) * b / a / beta_min)
-        l_max.append(max(abs(a_lo - phi), abs(a_hi - phi)) / beta_min)
-    return g, mg, m_max, l_max
-
-
 def _check_bounded(tr):
-    g, mg, m_max, l_max = _bounds()
+    """Assert the bounds of _mrac_bounds (the kobuki-circle control period); return theta_c."""
     assert np.all(np.isfinite(tr.data))
     assert np.all(np.isfinite(tr.data))
-    th = np.array([tr[f'theta_hat_{i}'] for i in range(1, 7)])
-    tol = 1e-9
-    for tc, inv_gain, coupling in ((th[0], th[3], th[2]), (th[1], th[5], th[4])):
-        assert np.all(tc / inv_gain >= g.tau_min * (1 - tol))
-        assert np.all(tc / inv_gain <= g.tau_max * (1 + tol))
-        assert np.all(1.0 / inv_gain >= g.gain_min * (1 - tol))
-        assert np.all(1.0 / inv_gain <= g.gain_max * (1 + tol))
-        assert np.all(np.abs(coupling) <= g.coupling_max * (1 + tol))
-    c = np.array([tr[f'theta_c_{i}'] for i in range(1, 9)])
-    w_max = float(np.max(np.abs(tr['w_odom'])))
-    bound = np.array([m_max[0], 0.0, 0.0, m_max[1], l_max[0], g.coupling_max * w_max,
-                      g.coupling_max * w_max, l_max[1]]) + np.array(mg.delta_max)
-    assert np.all(np.abs(c) <= bound[:, None] * (1 + tol))
-    return c
+    return check_estimates_bounded(tr, get_scenario('kobuki-circle').dt)
 
 
 def test_kobuki_circle_ten_minutes_bounded():
     """
     Check the 10 min non-exciting circle on the wheel plant: bounded estimates and parameters.
 
-    Bounds from the defaults (see _bounds): theta_hat inside the RLS projection set, theta_c
-    inside the set the projections imply. Odometry RMS on [20, 600] s measured 2.18 mm (gamma
-    5, coupling_max 0.1; kinematic only 0.60 mm: a miss the bench reports), asserted with a
-    1.5 x margin, <= 3.3 mm (the true pose drifts with the gyro bias: 0.34 m RMS over 10
+    Bounds from the defaults (see _mrac_bounds): theta_hat inside the RLS projection set,
+    theta_c inside the set the projections imply. Odometry RMS on [20, 600] s measured 2.18 mm
+    (gamma 5, coupling_max 0.1; kinematic only 0.60 mm: a miss the bench reports), asserted
+    with a 1.5 x margin, <= 3.3 mm (the true pose drifts with the gyro bias: 0.34 m RMS over 10
     minutes).
     """
     tr = _run('kobuki-circle')

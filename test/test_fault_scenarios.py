@@ -37,9 +37,10 @@ import pytest
 from kobuki_mrac.app.simulation import simulate_supervised
 from kobuki_mrac.core.model import KobukiLimits, zoh_ideal_tuple
 from kobuki_mrac.core.mrac import MracGains
-from kobuki_mrac.core.rls import RlsGains
 from kobuki_mrac.core.scenarios import FAULT_SCENARIOS, get_scenario
 from kobuki_mrac.core.sim import SimConfig
+
+from _mrac_bounds import check_estimates_bounded  # noqa: I100
 
 CONTROLLERS = ('mrac', 'kinematic')
 #: the first plant event of each scenario (fault-battery: its ramp starts at 0)
@@ -129,28 +130,7 @@ def test_estimates_inside_the_projection_set(name):
     during the stall (the wheels do not move under a command) and m1 = 267, l1 = 262; the
     other scenarios stay below 0.1 s and |theta_c| < 4.6.
     """
-    tr = _run(name, 'mrac')
-    g, mg, dt = RlsGains(), MracGains(), get_scenario(name).dt
-    th = _theta_hat(tr)
-    tol = 1e-9
-    for tc, inv_gain, coupling in ((th[0], th[3], th[2]), (th[1], th[5], th[4])):
-        tau = tc / inv_gain
-        assert np.all(tau >= g.tau_min * (1 - tol)) and np.all(tau <= g.tau_max * (1 + tol))
-        assert np.all(1.0 / inv_gain >= g.gain_min * (1 - tol))
-        assert np.all(1.0 / inv_gain <= g.gain_max * (1 + tol))
-        assert np.all(np.abs(coupling) <= g.coupling_max * (1 + tol))
-    beta_min = (1.0 - math.exp(-dt / g.tau_max)) * g.gain_min
-    a_lo, a_hi = math.exp(-dt / g.tau_min), math.exp(-dt / g.tau_max)
-    m_max, l_max = [], []
-    for a, b in zip(mg.a_m, mg.b_m_eff):
-        phi = math.exp(-a * dt)
-        m_max.append((1.0 - phi) * b / a / beta_min)
-        l_max.append(max(abs(a_lo - phi), abs(a_hi - phi)) / beta_min)
-    w_max = float(np.max(np.abs(tr['w_odom'])))
-    bound = np.array([m_max[0], 0.0, 0.0, m_max[1], l_max[0], g.coupling_max * w_max,
-                      g.coupling_max * w_max, l_max[1]]) + np.array(mg.delta_max)
-    c = np.array([tr[f'theta_c_{i}'] for i in range(1, 9)])
-    assert np.all(np.abs(c) <= bound[:, None] * (1 + tol))
+    check_estimates_bounded(_run(name, 'mrac'), get_scenario(name).dt)
 
 
 def _states(tr):
