@@ -37,6 +37,8 @@ from kobuki_mrac.core.mrac import MracGains
 from kobuki_mrac.core.rls import RlsGains
 from kobuki_mrac.core.trajectory import Line
 
+from _lockstep import zeros_per_step  # noqa: I100
+
 PERIOD = 20_000_000  # ns
 
 
@@ -91,11 +93,7 @@ class _Comp:
             self.take(k, lp.command(True, s, 'base_footprint', 0.25, 0.1, s))
 
     def zeros(self, k0, k1):
-        per = dict.fromkeys(range(k0, k1), 0)
-        for k, v, w in self.cmds:
-            if k0 <= k < k1 and (v, w) == (0.0, 0.0):
-                per[k] += 1
-        return per
+        return zeros_per_step(self.cmds, k0, k1)
 
 
 @pytest.mark.parametrize('missing', ['u_c', 'odom'])

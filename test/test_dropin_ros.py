@@ -29,14 +29,11 @@ import numpy as np
 import pytest
 from test_nodes_ros import _executor, _spin_until, ctx  # noqa: F401 (ctx: the fixture)
 
+from _lockstep import set_clock, settle  # noqa: I100
+
 pytestmark = pytest.mark.ros
 
 PERIOD = 20_000_000  # ns
-
-
-def _settle(ex, n=5):
-    for _ in range(n):
-        ex.spin_once(timeout_sec=0.0)
 
 
 class _Harness:
@@ -80,12 +77,8 @@ class _Harness:
         self.rows = []  # (t, v_meas, w_meas, v_cmd, w_cmd) per odometry sample
 
     def _set_clock(self, s):
-        from rosgraph_msgs.msg import Clock
-
-        from kobuki_mrac.nodes.convert import ns_to_stamp
-        self.clock.publish(Clock(clock=ns_to_stamp(s)))
-        _spin_until(self.ex, lambda: self.comp.get_clock().now().nanoseconds == s)
-        _settle(self.ex)
+        set_clock(self.ex, self.clock, self.comp, s)
+        settle(self.ex)
 
     def request(self, s, v, w, stamp_ns=None):
         """Publish a request received at ``s`` [ns], its header stamped ``stamp_ns``."""
@@ -116,7 +109,7 @@ class _Harness:
         _spin_until(self.ex, lambda: c.get('odom', 0) > n_odom)
         if self.comp.requests.ever:
             _spin_until(self.ex, lambda: len(self.cmds) > n_cmd)
-        _settle(self.ex)
+        settle(self.ex)
         assert len(self.cmds) <= n_cmd + 1, 'more than one command for one odometry sample'
         v, w = self.cmds[-1][:2] if len(self.cmds) > n_cmd else (math.nan, math.nan)
         if len(self.cmds) > n_cmd:

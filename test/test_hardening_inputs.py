@@ -29,6 +29,8 @@ from test_nodes_ros import ctx  # noqa: F401 (the fixture: an rclpy context of i
 
 from kobuki_mrac.app import guard
 
+from _lockstep import KinematicHarness  # noqa: I100
+
 PERIOD = 20_000_000  # ns
 
 
@@ -167,29 +169,13 @@ def _bad_cases(stamp, good):
 
 @pytest.mark.ros
 def test_kinematic_controller_rejects_bad_odometry_and_references(ctx):  # noqa: F811
-    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-    from geometry_msgs.msg import TwistStamped
-    from nav_msgs.msg import Odometry
-    from rclpy.node import Node
-    from rclpy.parameter import Parameter
-    from rosgraph_msgs.msg import Clock
-    from test_nodes_ros import _executor, _spin_until
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from test_nodes_ros import _spin_until
 
     from kobuki_mrac.core.trajectory import Line
-    from kobuki_mrac.nodes import qos
-    from kobuki_mrac.nodes.convert import ns_to_stamp, reference_message, stamp_to_ns
-    from kobuki_mrac.nodes.kinematic_controller import KinematicControllerNode
-    kin = KinematicControllerNode(context=ctx, parameter_overrides=[
-        Parameter('use_sim_time', value=True)])
-    h = Node('harness', context=ctx)
-    clock = h.create_publisher(Clock, '/clock', 10)
-    ref_pub = h.create_publisher(Odometry, 'trajectory/reference', qos.qos_for(qos.REFERENCE))
-    odom = h.create_publisher(Odometry, 'odom', qos.qos_for(qos.ODOMETRY))
-    got, diags = {}, []
-    h.create_subscription(TwistStamped, 'kinematic/cmd_vel', lambda m: got.__setitem__(
-        stamp_to_ns(m.header.stamp), (m.twist.linear.x, m.twist.angular.z)), 100)
-    h.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 100)
-    ex = _executor(ctx, kin, h)
+    from kobuki_mrac.nodes.convert import reference_message
+    h = KinematicHarness(ctx)
+    kin, ref_pub, odom, got, diags, ex = h.kin, h.ref, h.odom, h.got, h.diags, h.ex
     line = Line(speed=0.3)
     c = kin.counters
 
@@ -200,8 +186,7 @@ def test_kinematic_controller_rejects_bad_odometry_and_references(ctx):  # noqa:
         return c.get('reference', 0) + c.get('reference_rejected', 0)
 
     def set_clock(k):
-        clock.publish(Clock(clock=ns_to_stamp(k * PERIOD)))
-        _spin_until(ex, lambda: kin.get_clock().now().nanoseconds == k * PERIOD)
+        h.set_clock(k * PERIOD)
 
     def send_ref(msg):
         n = refs_taken()
@@ -223,9 +208,7 @@ def test_kinematic_controller_rejects_bad_odometry_and_references(ctx):  # noqa:
         send_odom(_odom_msg(k * PERIOD, *good(k)))
         _spin_until(ex, lambda: k * PERIOD in got)
     try:
-        _spin_until(ex, lambda: odom.get_subscription_count() >= 1
-                    and ref_pub.get_subscription_count() >= 1
-                    and clock.get_subscription_count() >= 1)
+        h.connect()
         set_clock(0)
         for k in range(5):
             send_ref(reference_message(k * PERIOD, 'odom', line.sample(k * 0.02)))
@@ -287,9 +270,7 @@ def test_kinematic_controller_rejects_bad_odometry_and_references(ctx):  # noqa:
         assert values['odom_rejected.non_finite'] == '2'
         assert values['reference_rejected.duplicate'] == '1'
     finally:
-        kin.destroy_node()
-        h.destroy_node()
-        ex.shutdown()
+        h.destroy()
 
 
 @pytest.mark.ros

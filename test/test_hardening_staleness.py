@@ -28,15 +28,11 @@ with the trajectory generator taken out of the executor (its process hung, say) 
 import pytest
 from test_nodes_ros import _executor, _spin_until, ctx  # noqa: F401 (ctx: the fixture)
 
+from _lockstep import KinematicHarness, set_clock, settle, zeros_per_step  # noqa: I100
+
 pytestmark = pytest.mark.ros
 
 PERIOD = 20_000_000  # ns
-
-
-def _settle(ex, n=5):
-    """Run what is ready now (timers due at this clock value) without waiting for more."""
-    for _ in range(n):
-        ex.spin_once(timeout_sec=0.0)
 
 
 class _CompensatorHarness:
@@ -75,16 +71,12 @@ class _CompensatorHarness:
                     and self.clock.get_subscription_count() >= 1)
 
     def step(self, k, v=0.2, w=0.1, odom=True, u_c=True):
-        from rosgraph_msgs.msg import Clock
-
-        from kobuki_mrac.nodes.convert import (ns_to_stamp, odometry_message,
-                                               twist_stamped_message)
+        from kobuki_mrac.nodes.convert import odometry_message, twist_stamped_message
         self.k = k
         s = k * PERIOD
         c = self.comp.counters
-        self.clock.publish(Clock(clock=ns_to_stamp(s)))
-        _spin_until(self.ex, lambda: self.comp.get_clock().now().nanoseconds == s)
-        _settle(self.ex)
+        set_clock(self.ex, self.clock, self.comp, s)
+        settle(self.ex)
         if odom:
             n = c.get('odom', 0)
             self.odom.publish(odometry_message(s, 'odom', 'base_footprint', 0.0, 0.0, 0.0, v,
@@ -96,15 +88,11 @@ class _CompensatorHarness:
             _spin_until(self.ex, lambda: c.get('u_c', 0) > n)
             if odom:
                 _spin_until(self.ex, lambda: s in self.models)
-        _settle(self.ex)
+        settle(self.ex)
 
     def zeros(self, k0, k1):
         """Return the number of zero commands received per step in ``[k0, k1)``."""
-        per = dict.fromkeys(range(k0, k1), 0)
-        for k, v, w in self.cmds:
-            if k0 <= k < k1 and (v, w) == (0.0, 0.0):
-                per[k] += 1
-        return per
+        return zeros_per_step(self.cmds, k0, k1)
 
     def destroy(self):
         self.comp.destroy_node()
@@ -154,35 +142,17 @@ def test_compensator_publishes_zero_at_the_control_rate_while_stale(ctx, missing
 
 
 def test_kinematic_controller_on_a_stale_reference(ctx):  # noqa: F811
-    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-    from geometry_msgs.msg import TwistStamped
-    from nav_msgs.msg import Odometry
-    from rclpy.node import Node
-    from rclpy.parameter import Parameter
-    from rosgraph_msgs.msg import Clock
+    from diagnostic_msgs.msg import DiagnosticStatus
 
     from kobuki_mrac.core.trajectory import Line
-    from kobuki_mrac.nodes import qos
-    from kobuki_mrac.nodes.convert import (ns_to_stamp, odometry_message, reference_message,
-                                           stamp_to_ns)
-    from kobuki_mrac.nodes.kinematic_controller import KinematicControllerNode
-    kin = KinematicControllerNode(context=ctx, parameter_overrides=[
-        Parameter('use_sim_time', value=True)])
-    h = Node('harness', context=ctx)
-    clock = h.create_publisher(Clock, '/clock', 10)
-    ref_pub = h.create_publisher(Odometry, 'trajectory/reference', qos.qos_for(qos.REFERENCE))
-    odom = h.create_publisher(Odometry, 'odom', qos.qos_for(qos.ODOMETRY))
-    got, diags = {}, []
-    h.create_subscription(TwistStamped, 'kinematic/cmd_vel', lambda m: got.__setitem__(
-        stamp_to_ns(m.header.stamp), m.twist.linear.x), 100)
-    h.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 100)
-    ex = _executor(ctx, kin, h)
+    from kobuki_mrac.nodes.convert import odometry_message, reference_message
+    h = KinematicHarness(ctx)
+    kin, ref_pub, odom, got, diags, ex = h.kin, h.ref, h.odom, h.got, h.diags, h.ex
     line = Line(speed=0.3)
     c = kin.counters
 
     def step(k, ref=True):
-        clock.publish(Clock(clock=ns_to_stamp(k * PERIOD)))
-        _spin_until(ex, lambda: kin.get_clock().now().nanoseconds == k * PERIOD)
+        h.set_clock(k * PERIOD)
         if ref:
             n = c.get('reference', 0)
             ref_pub.publish(reference_message((k + 5) * PERIOD, 'odom',
@@ -193,11 +163,9 @@ def test_kinematic_controller_on_a_stale_reference(ctx):  # noqa: F811
         odom.publish(odometry_message(k * PERIOD, 'odom', 'base_footprint', r.x, r.y, r.yaw,
                                       0.3, 0.0))
         _spin_until(ex, lambda: c.get('odom', 0) > n)
-        _settle(ex)
+        settle(ex)
     try:
-        _spin_until(ex, lambda: odom.get_subscription_count() >= 1
-                    and ref_pub.get_subscription_count() >= 1
-                    and clock.get_subscription_count() >= 1)
+        h.connect()
         for k in range(5):
             ref_pub.publish(reference_message(k * PERIOD, 'odom', line.sample(k * 0.02)))
         for k in range(100):
@@ -215,11 +183,9 @@ def test_kinematic_controller_on_a_stale_reference(ctx):  # noqa: F811
         for k in range(200, 210):
             step(k)
         assert all(k * PERIOD in got for k in range(200, 210))
-        assert all(abs(v) <= kin.config.limits.v_max for v in got.values())
+        assert all(abs(v) <= kin.config.limits.v_max for v, _ in got.values())
     finally:
-        kin.destroy_node()
-        h.destroy_node()
-        ex.shutdown()
+        h.destroy()
 
 
 def test_chain_stops_while_the_generator_hangs_and_converges_after(ctx):  # noqa: F811
