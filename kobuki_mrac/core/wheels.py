@@ -87,6 +87,11 @@ def _check_positive(obj, names, allow_zero=()):
         object.__setattr__(obj, name, float(val))
 
 
+def _check_interval(obj):
+    if not (math.isfinite(obj.t0) and math.isfinite(obj.t1) and obj.t1 > obj.t0):
+        raise ValueError(f'{type(obj).__name__} needs t1 > t0, got {obj.t0}, {obj.t1}')
+
+
 @dataclass(frozen=True)
 class Motor:
     """
@@ -524,8 +529,7 @@ class BatteryRamp:
     v1: float
 
     def __post_init__(self):
-        if not (math.isfinite(self.t0) and math.isfinite(self.t1) and self.t1 > self.t0):
-            raise ValueError(f'BatteryRamp needs t1 > t0, got {self.t0}, {self.t1}')
+        _check_interval(self)
         if not 6.0 <= self.v1 <= 17.0:
             raise ValueError(f'BatteryRamp.v1 must be in [6, 17] V, got {self.v1}')
 
@@ -538,8 +542,7 @@ class Obstacle:
     t1: float
 
     def __post_init__(self):
-        if not (math.isfinite(self.t0) and math.isfinite(self.t1) and self.t1 > self.t0):
-            raise ValueError(f'Obstacle needs t1 > t0, got {self.t0}, {self.t1}')
+        _check_interval(self)
 
 
 @dataclass(frozen=True)
@@ -550,8 +553,7 @@ class Lift:
     t1: float
 
     def __post_init__(self):
-        if not (math.isfinite(self.t0) and math.isfinite(self.t1) and self.t1 > self.t0):
-            raise ValueError(f'Lift needs t1 > t0, got {self.t0}, {self.t1}')
+        _check_interval(self)
 
 
 _EVENT_TYPES = (PlantChange, BatteryRamp, Obstacle, Lift)
