@@ -90,6 +90,11 @@ def _from_flat(t, x, y, xd, yd, xdd, ydd, xddd, yddd):
     return RefSample(t, x, y, yaw, v, w, dv, dw, xd, yd, xdd, ydd)
 
 
+def _check_positive(what, value):
+    if not (math.isfinite(value) and value > 0.0):
+        raise ValueError(f'{what} must be > 0, got {value!r}')
+
+
 class _Trajectory:
     """Common behaviour: rest before t = 0, limit checks."""
 
@@ -189,8 +194,7 @@ class Circle(_Trajectory):
     phase: float = 0.0
 
     def __post_init__(self):
-        if not (math.isfinite(self.radius) and self.radius > 0.0):
-            raise ValueError(f'circle radius must be > 0, got {self.radius!r}')
+        _check_positive('circle radius', self.radius)
         if not (math.isfinite(self.speed) and self.speed != 0.0):
             raise ValueError(f'circle speed must be finite and non-zero, got {self.speed!r}')
 
@@ -225,10 +229,8 @@ class Lemniscate(_Trajectory):
     cy: float = 0.0
 
     def __post_init__(self):
-        if not (math.isfinite(self.amplitude) and self.amplitude > 0.0):
-            raise ValueError(f'lemniscate amplitude must be > 0, got {self.amplitude!r}')
-        if not (math.isfinite(self.period_s) and self.period_s > 0.0):
-            raise ValueError(f'lemniscate period must be > 0, got {self.period_s!r}')
+        _check_positive('lemniscate amplitude', self.amplitude)
+        _check_positive('lemniscate period', self.period_s)
 
     @property
     def period(self):
@@ -257,8 +259,7 @@ class Line(_Trajectory):
     y0: float = 0.0
 
     def __post_init__(self):
-        if not (math.isfinite(self.speed) and self.speed > 0.0):
-            raise ValueError(f'line speed must be > 0, got {self.speed!r}')
+        _check_positive('line speed', self.speed)
 
     def _sample(self, t):
         c, s = math.cos(self.heading), math.sin(self.heading)
@@ -281,8 +282,7 @@ class RoundedSquare(_Trajectory):
     def __init__(self, side=1.5, corner_length=0.8, speed=0.3, cx=0.0, cy=0.0):
         vals = {'side': side, 'corner_length': corner_length, 'speed': speed}
         for k, v in vals.items():
-            if not (math.isfinite(v) and v > 0.0):
-                raise ValueError(f'rounded square {k} must be > 0, got {v!r}')
+            _check_positive(f'rounded square {k}', v)
         if corner_length >= side:
             raise ValueError('rounded square corner_length must be shorter than side')
         self.side = float(side)
