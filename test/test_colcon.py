@@ -38,6 +38,8 @@ import time
 import pytest
 import yaml
 
+from _processes import stop_process  # noqa: I100
+
 pytestmark = pytest.mark.ros
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -121,15 +123,8 @@ def test_ament_index_finds_the_installed_package(workspace, monkeypatch):
         _prefix(workspace) / 'share' / 'kobuki_mrac'
 
 
-def _stop(proc, timeout=20.0):
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGTERM)
-    try:
-        return proc.wait(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
-        return None
+def _stop(proc):
+    return stop_process(proc, signal.SIGTERM, 20.0)
 
 
 def test_installed_executables_run_with_the_installed_preset(workspace, monkeypatch, tmp_path):

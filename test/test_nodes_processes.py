@@ -29,20 +29,15 @@ import time
 
 import pytest
 
+from _processes import stop_process  # noqa: I100
+
 pytestmark = pytest.mark.ros
 
 NAMES = ('fake_kobuki', 'mrac_compensator', 'kinematic_controller', 'trajectory_generator')
 
 
-def _stop(proc, timeout=15.0):
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-    try:
-        return proc.wait(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
-        return None
+def _stop(proc):
+    return stop_process(proc, signal.SIGINT, 15.0)
 
 
 def test_the_four_executables_run_as_separate_processes(tmp_path):
