@@ -25,6 +25,7 @@ measured delays are printed, not asserted (simulated-time bounds are asserted in
 test_hardening_staleness.py).
 """
 
+import contextlib
 import math
 import os
 import signal
@@ -163,18 +164,47 @@ class Listener:
         rclpy.try_shutdown(context=self.ctx)
 
 
-def test_kill_9_of_any_node_stops_the_base_and_a_restart_converges(tmp_path):
-    domain = domain_id(0)
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_LOG_DIR=str(tmp_path / 'ros_log'),
-               PYTHONUNBUFFERED='1')
-    procs = Processes(tmp_path, env)
+@contextlib.contextmanager
+def converged_chain(tmp_path, env, domain, cwd=None):
+    """
+    Start the four node processes and wait until the chain converges; stop them at the end.
+
+    Parameters
+    ----------
+    tmp_path : pathlib.Path
+        Where their logs go.
+    env : dict
+        Their environment.
+    domain : int
+        The ROS domain of the listener (theirs is in ``env``).
+    cwd : pathlib.Path, optional
+        Where they run.
+
+    Yields
+    ------
+    tuple
+        ``(Processes, Listener)``.
+
+    """
+    procs = Processes(tmp_path, env, cwd=cwd)
     listener = Listener(domain)
-    report = {}
     try:
         for name in NAMES:
             procs.start(name)
         t0 = time.monotonic()
         assert listener.spin_until(lambda: listener.converged(t0), 90.0), procs.tail()
+        yield procs, listener
+    finally:
+        procs.stop_all()
+        listener.destroy()
+
+
+def test_kill_9_of_any_node_stops_the_base_and_a_restart_converges(tmp_path):
+    domain = domain_id(0)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_LOG_DIR=str(tmp_path / 'ros_log'),
+               PYTHONUNBUFFERED='1')
+    report = {}
+    with converged_chain(tmp_path, env, domain) as (procs, listener):
         for name in KILL_ORDER:
             timeouts_before = listener.timeouts
             procs.kill(name)
@@ -209,6 +239,3 @@ def test_kill_9_of_any_node_stops_the_base_and_a_restart_converges(tmp_path):
         assert all(math.isfinite(v) and math.isfinite(w) and abs(v) <= lim_v + 1e-9
                    and abs(w) <= lim_w + 1e-9 for _, v, w in listener.cmds)
         print('kill -9 report (wall clock):', report)
-    finally:
-        procs.stop_all()
-        listener.destroy()

@@ -32,10 +32,9 @@ from pathlib import Path
 import socket
 import subprocess
 import sys
-import time
 
 import pytest
-from test_hardening_failures import domain_id, Listener, NAMES, Processes
+from test_hardening_failures import converged_chain, domain_id
 
 BAGS = Path(os.environ.get('KOBUKI_MRAC_BAGS',
                            Path(__file__).resolve().parents[2] / 'shared' / 'data' / 'bags'))
@@ -63,14 +62,8 @@ def test_the_nodes_open_only_dds_sockets_and_files(tmp_path):
     cwd = tmp_path / 'cwd'
     cwd.mkdir()
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_LOG_DIR=str(log_dir))
-    procs = Processes(tmp_path, env, cwd=cwd)
-    listener = Listener(domain)
     report = {}
-    try:
-        for name in NAMES:
-            procs.start(name)
-        t0 = time.monotonic()
-        assert listener.spin_until(lambda: listener.converged(t0), 90.0), procs.tail()
+    with converged_chain(tmp_path, env, domain, cwd=cwd) as (procs, _):
         for name, p in procs.procs.items():
             proc = psutil.Process(p.pid)
             protocols = _socket_protocols(p.pid)
@@ -87,9 +80,6 @@ def test_the_nodes_open_only_dds_sockets_and_files(tmp_path):
                 assert f.startswith('/dev/shm/fastrtps_') or f.startswith(str(log_dir)) or \
                     f.startswith(str(tmp_path)) and f.endswith('.log'), (name, f)
         print('open by the nodes:', report)
-    finally:
-        procs.stop_all()
-        listener.destroy()
     assert not list(cwd.iterdir())  # nothing written where they ran
     assert all(f.suffix == '.log' for f in log_dir.rglob('*') if f.is_file())
 
