@@ -166,12 +166,17 @@ def _copy_bag(src, tmp_path):
     return dst
 
 
+def _tune_recorded(src, tmp_path, capsys, *options):
+    """Tune a copy of a recorded bag into ``tmp_path / 'out'``; return (bag, stdout, report)."""
+    bag = _copy_bag(src, tmp_path)
+    rc, out, err = _tune(capsys, bag, '--out', tmp_path / 'out', *options)
+    assert rc == 0, err
+    return bag, out, _check_outputs(tmp_path / 'out')[1]
+
+
 @needs_bags
 def test_turtlebot3_gazebo(tmp_path, capsys):
-    bag = _copy_bag(TB3, tmp_path)
-    rc, out, err = _tune(capsys, bag, '--out', tmp_path / 'out', '--timeout', 'none')
-    assert rc == 0, err
-    _, report = _check_outputs(tmp_path / 'out')
+    bag, _, report = _tune_recorded(TB3, tmp_path, capsys, '--timeout', 'none')
     assert report['topics']['cmd']['name'] == '/cmd_vel'
     assert report['topics']['odom']['name'] == '/odom'
     fit = report['fit']
@@ -194,10 +199,7 @@ def test_turtlebot3_gazebo(tmp_path, capsys):
 
 @needs_bags
 def test_epuck_humble_sqlite(tmp_path, capsys):
-    bag = _copy_bag(EPUCK, tmp_path)
-    rc, out, err = _tune(capsys, bag, '--out', tmp_path / 'out')
-    assert rc == 0, err
-    _, report = _check_outputs(tmp_path / 'out')
+    _, _, report = _tune_recorded(EPUCK, tmp_path, capsys)
     assert report['format']['definitions'] == 'default ros2_humble'
     assert report['clock']['odom_time_base'] == 'receive'
     assert any('simulation time' in w for w in report['warnings'])
@@ -208,10 +210,7 @@ def test_epuck_humble_sqlite(tmp_path, capsys):
 
 @needs_bags
 def test_raspimouse_offset_and_unity_gain(tmp_path, capsys):
-    bag = _copy_bag(RPM, tmp_path)
-    rc, out, err = _tune(capsys, bag, '--out', tmp_path / 'out')
-    assert rc == 0, err
-    _, report = _check_outputs(tmp_path / 'out')
+    _, out, report = _tune_recorded(RPM, tmp_path, capsys)
     assert report['clock_offset'] == pytest.approx(15.085, abs=0.02)
     assert report['clock']['odom']['flagged']
     assert '+15.085 s' in out
