@@ -67,6 +67,7 @@ import numpy as np
 
 from kobuki_mrac.core.base import BaseEffects, KobukiBase
 from kobuki_mrac.core.model import KobukiGeometry, KobukiLimits
+from kobuki_mrac.core.names import lookup
 
 __all__ = ['G', 'Motor', 'Gearbox', 'Body', 'Payload', 'Floor', 'FLOORS', 'FirmwarePid',
            'PID_PRESETS', 'WheelPlant', 'PlantChange', 'BatteryRamp', 'Obstacle', 'Lift',
@@ -84,6 +85,11 @@ def _check_positive(obj, names, allow_zero=()):
         if val < 0.0 or (val == 0.0 and name not in allow_zero):
             raise ValueError(f'{type(obj).__name__}.{name} must be > 0, got {val!r}')
         object.__setattr__(obj, name, float(val))
+
+
+def _check_interval(obj):
+    if not (math.isfinite(obj.t0) and math.isfinite(obj.t1) and obj.t1 > obj.t0):
+        raise ValueError(f'{type(obj).__name__} needs t1 > t0, got {obj.t0}, {obj.t1}')
 
 
 @dataclass(frozen=True)
@@ -281,10 +287,7 @@ def floor(name):
         The preset.
 
     """
-    presets = _floors()
-    if name not in presets:
-        raise ValueError(f'unknown floor {name!r}; known: {", ".join(FLOORS)}')
-    return presets[name]
+    return lookup(_floors(), name, 'floor')
 
 
 @dataclass(frozen=True)
@@ -374,10 +377,7 @@ def pid_preset(name):
         The preset.
 
     """
-    presets = _pid_presets()
-    if name not in presets:
-        raise ValueError(f'unknown PID preset {name!r}; known: {", ".join(PID_PRESETS)}')
-    return presets[name]
+    return lookup(_pid_presets(), name, 'PID preset')
 
 
 @dataclass(frozen=True)
@@ -529,8 +529,7 @@ class BatteryRamp:
     v1: float
 
     def __post_init__(self):
-        if not (math.isfinite(self.t0) and math.isfinite(self.t1) and self.t1 > self.t0):
-            raise ValueError(f'BatteryRamp needs t1 > t0, got {self.t0}, {self.t1}')
+        _check_interval(self)
         if not 6.0 <= self.v1 <= 17.0:
             raise ValueError(f'BatteryRamp.v1 must be in [6, 17] V, got {self.v1}')
 
@@ -543,8 +542,7 @@ class Obstacle:
     t1: float
 
     def __post_init__(self):
-        if not (math.isfinite(self.t0) and math.isfinite(self.t1) and self.t1 > self.t0):
-            raise ValueError(f'Obstacle needs t1 > t0, got {self.t0}, {self.t1}')
+        _check_interval(self)
 
 
 @dataclass(frozen=True)
@@ -555,8 +553,7 @@ class Lift:
     t1: float
 
     def __post_init__(self):
-        if not (math.isfinite(self.t0) and math.isfinite(self.t1) and self.t1 > self.t0):
-            raise ValueError(f'Lift needs t1 > t0, got {self.t0}, {self.t1}')
+        _check_interval(self)
 
 
 _EVENT_TYPES = (PlantChange, BatteryRamp, Obstacle, Lift)
