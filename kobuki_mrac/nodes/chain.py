@@ -57,6 +57,7 @@ from std_msgs.msg import Float64MultiArray
 
 from kobuki_mrac.app import sync
 from kobuki_mrac.app import topics
+from kobuki_mrac.app.columns import ColumnLog
 from kobuki_mrac.core.scenarios import get_scenario
 from kobuki_mrac.core.sim import Trace, TRACE_COLUMNS
 from kobuki_mrac.nodes import qos
@@ -76,98 +77,155 @@ NODE_KEYS = ('trajectory_generator', 'kinematic_controller', 'mrac_compensator',
 _IGNORED_TOPICS = ('/rosout', '/parameter_events')
 #: wall time the lockstep chain spins on its start time before the first step [s]
 _SETTLE = 0.2
+#: reference samples the recorder pairs with the odometry (all of any run)
+_REFERENCE_CAPACITY = 10_000_000
+#: the values the recorder keeps per message of each topic (of the arrays: their length)
+_WIDTHS = (('odom', 5), ('ground_truth', 5), ('reference', 5), ('u_c', 2), ('error', 3),
+           ('model', 2), ('theta_hat', sum(c.startswith('theta_hat_') for c in TRACE_COLUMNS)),
+           ('theta_c', sum(c.startswith('theta_c_') for c in TRACE_COLUMNS)), ('status', 2),
+           ('cmd', 2))
 
 
 class TraceRecorder(Node):
     """
     Subscribe the chain's topics and build a core ``Trace`` from them.
 
+    What arrives is kept compact and off the heap: one :class:`kobuki_mrac.app.columns.ColumnLog`
+    per topic (a stamp and the few numbers the trace takes from each message), whose full blocks
+    go to a temporary file, so the resident size stays flat however long the run; the pairing
+    of the topics is done once, by :meth:`complete_stamps` and :meth:`trace`. A message stored
+    twice under one stamp counts with its last copy, as the controller's own buffers do.
+
     Parameters
     ----------
     stamped : bool
         ``cmd_vel`` is TwistStamped (matched by stamp) instead of Twist (matched by order).
+    block_rows : int
+        Rows of each topic kept in memory before they are moved to the temporary file.
     **kwargs
         Passed to ``rclpy.node.Node`` (``node_name`` defaults to ``trace_recorder``).
 
     """
 
-    def __init__(self, stamped=True, **kwargs):
+    def __init__(self, stamped=True, block_rows=1024, **kwargs):
         kwargs.setdefault('node_name', 'trace_recorder')
         super().__init__(**kwargs)
         self._stamped = stamped
-        self.odom = {}
-        self.ground_truth = {}
-        self.u_c = {}
-        self.error = {}
-        self.model = []
-        self.theta_hat = []
-        self.theta_c = []
-        self.status = []
-        self.cmd = {} if stamped else []
-        self.refs = sync.ReferenceBuffer(capacity=10_000_000)
+        self._widths = dict(_WIDTHS)
+        self._logs = {k: ColumnLog(w, block_rows) for k, w in _WIDTHS}
+        #: per array topic, the positions of the messages of the wrong length
+        self._malformed = {'theta_hat': [], 'theta_c': [], 'status': []}
+        self._refs = (None, None)  # (samples replayed, their ReferenceBuffer)
         q = qos.record_qos()
-        self.create_subscription(Odometry, topics.ODOM, self._store_odom(self.odom), q)
+        self.create_subscription(Odometry, topics.ODOM, self._store_odom(self._logs['odom']), q)
         self.create_subscription(Odometry, topics.GROUND_TRUTH,
-                                 self._store_odom(self.ground_truth), q)
-        self.create_subscription(Odometry, topics.REFERENCE, self._on_reference,
+                                 self._store_odom(self._logs['ground_truth']), q)
+        self.create_subscription(Odometry, topics.REFERENCE,
+                                 self._store_odom(self._logs['reference']),
                                  qos.record_qos(latched=True))
-        self.create_subscription(TwistStamped, topics.KINEMATIC_CMD_VEL, self._on_u_c, q)
+        self.create_subscription(TwistStamped, topics.KINEMATIC_CMD_VEL,
+                                 self._store_twist(self._logs['u_c']), q)
         self.create_subscription(Vector3Stamped, topics.TRACKING_ERROR, self._on_error, q)
-        self.create_subscription(TwistStamped, topics.REFERENCE_MODEL, self._on_model, q)
-        self.create_subscription(Float64MultiArray, topics.THETA_HAT,
-                                 lambda m: self.theta_hat.append(tuple(m.data)), q)
-        self.create_subscription(Float64MultiArray, topics.THETA_C,
-                                 lambda m: self.theta_c.append(tuple(m.data)), q)
-        self.create_subscription(Float64MultiArray, topics.STATUS,
-                                 lambda m: self.status.append(tuple(m.data)), q)
-        self.create_subscription(TwistStamped if stamped else Twist, topics.CMD_VEL, self._on_cmd,
-                                 q)
+        self.create_subscription(TwistStamped, topics.REFERENCE_MODEL,
+                                 self._store_twist(self._logs['model']), q)
+        for key, topic in (('theta_hat', topics.THETA_HAT), ('theta_c', topics.THETA_C),
+                           ('status', topics.STATUS)):
+            self.create_subscription(Float64MultiArray, topic, self._store_array(key), q)
+        self.create_subscription(TwistStamped if stamped else Twist, topics.CMD_VEL,
+                                 self._store_twist(self._logs['cmd']), q)
 
     @staticmethod
-    def _store_odom(store):
+    def _store_odom(log):
         def cb(msg):
             o = odometry_sample(msg)
-            store[o.stamp_ns] = o
+            log.append(o.stamp_ns, o[1:])
         return cb
 
-    def _on_reference(self, msg):
-        r = odometry_sample(msg)
-        self.refs.add(r.stamp_ns, (r.x, r.y, r.yaw, r.v, r.w))
+    @staticmethod
+    def _store_twist(log):
+        # a Twist (cmd_vel by order) has no stamp: 0 is stored
+        def cb(msg):
+            log.append(stamp_to_ns(msg.header.stamp) if isinstance(msg, TwistStamped) else 0,
+                       twist_values(msg))
+        return cb
 
-    def _on_u_c(self, msg):
-        self.u_c[stamp_to_ns(msg.header.stamp)] = twist_values(msg)
+    def _store_array(self, key):
+        log, bad, width = self._logs[key], self._malformed[key], self._widths[key]
+        # status: the first two values (saturated, adapting) are the trace's
+        exact = key != 'status'
+
+        def cb(msg):
+            data = msg.data
+            if len(data) == width or not exact and len(data) > width:
+                log.append(0, data[:width])
+            else:  # kept in its place (the pairing is by order); trace() refuses to use it
+                bad.append(len(log))
+                log.append(0, (float('nan'),) * width)
+        return cb
 
     def _on_error(self, msg):
         v = msg.vector
-        self.error[stamp_to_ns(msg.header.stamp)] = (v.x, v.y, v.z)
+        self._logs['error'].append(stamp_to_ns(msg.header.stamp), (v.x, v.y, v.z))
 
-    def _on_model(self, msg):
-        self.model.append((stamp_to_ns(msg.header.stamp), twist_values(msg)))
+    def destroy_node(self):
+        """Destroy the node and delete the recorder's temporary files."""
+        super().destroy_node()
+        for log in self._logs.values():
+            log.close()
 
-    def _on_cmd(self, msg):
-        if self._stamped:
-            self.cmd[stamp_to_ns(msg.header.stamp)] = twist_values(msg)
-        else:
-            self.cmd.append(twist_values(msg))
+    def _references(self):
+        """Return the reference samples as the controller's buffer holds them (cached)."""
+        log = self._logs['reference']
+        n, buf = self._refs
+        if n != len(log):
+            stamps, values = log.arrays()
+            buf = sync.ReferenceBuffer(capacity=_REFERENCE_CAPACITY)
+            for s, v in zip(stamps.tolist(), values.tolist()):
+                buf.add(s, tuple(v))
+            self._refs = (len(stamps), buf)
+        return buf
+
+    def _pairing(self):
+        """
+        Return the complete odometry stamps and where each column's values are.
+
+        Returns
+        -------
+        tuple
+            ``(stamps, at, values, refs)``: the sorted complete stamps (int64); per log the
+            row of each stamp (``at``) and the log's values; the reference buffer.
+
+        """
+        values = {}
+        last = {}
+        for key, log in self._logs.items():
+            stamps, values[key] = log.arrays()
+            if key not in ('theta_hat', 'theta_c', 'status') and (
+                    key != 'cmd' or self._stamped):
+                last[key] = _last_by_stamp(stamps)
+        odom, at_odom = last['odom']
+        at = {'odom': at_odom}
+        keep = np.ones(len(odom), dtype=bool)
+        by_stamp = ('ground_truth', 'u_c', 'error', 'model') + (('cmd',) * self._stamped)
+        for key in by_stamp:
+            found, at[key] = _rows_at(*last[key], odom)
+            keep &= found
+        i = at['model']
+        n_paired = min(len(values[k]) for k in ('theta_hat', 'theta_c', 'status'))
+        keep &= i < n_paired
+        if not self._stamped:
+            keep &= i < len(values['cmd'])
+            at['cmd'] = i
+        for key in ('theta_hat', 'theta_c', 'status'):
+            at[key] = i
+        refs = self._references()
+        # lookup() is neither WAIT nor EMPTY: a sample stamped after the query is in
+        keep &= odom < refs.newest_stamp if len(refs) else False
+        return odom[keep], {k: v[keep] for k, v in at.items()}, values, refs
 
     def complete_stamps(self):
         """Return the sorted odometry stamps for which every column is in."""
-        model_at = {s: i for i, (s, _) in enumerate(self.model)}
-        n_paired = min(len(self.theta_hat), len(self.theta_c), len(self.status))
-        out = []
-        for s in sorted(self.odom):
-            i = model_at.get(s)
-            if s not in self.ground_truth or s not in self.u_c or s not in self.error or \
-                    i is None or i >= n_paired:
-                continue
-            if self._stamped and s not in self.cmd:
-                continue
-            if not self._stamped and i >= len(self.cmd):
-                continue
-            if self.refs.lookup(s)[0] in (sync.WAIT, sync.EMPTY):
-                continue
-            out.append(s)
-        return out
+        return self._pairing()[0].tolist()
 
     def trace(self, meta=None, period=None):
         """
@@ -186,26 +244,52 @@ class TraceRecorder(Node):
         kobuki_mrac.core.sim.Trace
             One row per complete odometry stamp, columns :data:`TRACE_COLUMNS`.
 
+        Raises
+        ------
+        ValueError
+            A row would take an array message of the wrong length.
+
         """
-        stamps = self.complete_stamps()
-        model_at = {s: i for i, (s, _) in enumerate(self.model)}
-        rows = np.empty((len(stamps), len(TRACE_COLUMNS)))
+        stamps, at, values, refs = self._pairing()
+        for key, bad in self._malformed.items():
+            used = np.intersect1d(np.asarray(bad, dtype=np.int64), at[key])
+            if used.size:
+                raise ValueError(f'{key} message {int(used[0])} has not '
+                                 f'{self._widths[key]} values')
+        stamps = stamps.tolist()
         t0 = stamps[0] if stamps else 0
         period_ns = int(round(period * 1e9)) if period else None
+        head = np.empty((len(stamps), 6))
         for r, s in enumerate(stamps):
             k, rem = divmod(s - t0, period_ns) if period_ns else (0, 1)
-            t = k * period if rem == 0 else (s - t0) * 1e-9
-            gt, od = self.ground_truth[s], self.odom[s]
-            _, ref = self.refs.lookup(s)
-            i = model_at[s]
-            v_m, w_m = self.model[i][1]
-            cmd = self.cmd[s] if self._stamped else self.cmd[i]
-            st = self.status[i]
-            rows[r] = (t, gt.x, gt.y, gt.yaw, gt.v, gt.w, ref.x, ref.y, ref.yaw,
-                       ref.v, ref.w) + self.u_c[s] + (v_m, w_m) + tuple(cmd) \
-                + self.theta_hat[i] + self.theta_c[i] + self.error[s] \
-                + (od.x, od.y, od.yaw, od.v, od.w, st[0], st[1])
+            _, ref = refs.lookup(s)
+            head[r] = (k * period if rem == 0 else (s - t0) * 1e-9, ref.x, ref.y, ref.yaw, ref.v,
+                       ref.w)
+
+        def col(key):
+            return values[key][at[key]]
+
+        rows = np.hstack([head[:, :1], col('ground_truth'), head[:, 1:], col('u_c'), col('model'),
+                          col('cmd'), col('theta_hat'), col('theta_c'), col('error'), col('odom'),
+                          col('status')])
         return Trace(rows, TRACE_COLUMNS, dict(meta or {}))
+
+
+def _last_by_stamp(stamps):
+    """Return the sorted distinct stamps and the position of the last row of each."""
+    order = np.argsort(stamps, kind='stable')
+    ordered = stamps[order]
+    last = np.ones(len(ordered), dtype=bool)
+    last[:-1] = ordered[1:] != ordered[:-1]
+    return ordered[last], order[last]
+
+
+def _rows_at(keys, rows, queries):
+    """Return (found, row) of each query stamp among the sorted distinct ``keys``."""
+    pos = np.minimum(np.searchsorted(keys, queries), max(len(keys) - 1, 0))
+    if not len(keys):
+        return np.zeros(len(queries), dtype=bool), np.zeros(len(queries), dtype=np.int64)
+    return keys[pos] == queries, rows[pos]
 
 
 class Chain(NamedTuple):
