@@ -52,8 +52,6 @@ class ColumnLog:
         self._values = array('d')
         self._file = None
         self._blocks = 0
-        self._dtype = np.dtype([('stamps', '=i8', (self.block_rows,)),
-                                ('values', '=f8', (self.block_rows, self.width))])
 
     def __len__(self):
         """Return the number of rows."""
@@ -106,7 +104,9 @@ class ColumnLog:
             return tail_s.copy(), tail_v.copy()
         self._file.flush()
         self._file.seek(0)
-        blocks = np.fromfile(self._file, dtype=self._dtype, count=self._blocks)
+        block = np.dtype([('stamps', '=i8', (self.block_rows,)),
+                          ('values', '=f8', (self.block_rows, self.width))])
+        blocks = np.fromfile(self._file, dtype=block, count=self._blocks)
         self._file.seek(0, 2)
         return (np.concatenate([blocks['stamps'].reshape(-1), tail_s]),
                 np.concatenate([blocks['values'].reshape(-1, self.width), tail_v]))

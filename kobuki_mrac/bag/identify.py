@@ -69,6 +69,7 @@ from kobuki_mrac.bag.zoh import channel_params
 from kobuki_mrac.bag.zoh import CHANNELS
 from kobuki_mrac.bag.zoh import coupling
 from kobuki_mrac.bag.zoh import predict
+from kobuki_mrac.bag.zoh import step_terms
 from kobuki_mrac.bag.zoh import theta_from_channels
 from kobuki_mrac.core.model import Theta
 from kobuki_mrac.core.model import theta_set
@@ -169,8 +170,14 @@ def _fit_channel(grid, c, y, coup_all, dt_med, nominal):
         lower, upper = (_LOWER[0], -1e-12, _LOWER[2]), (_UPPER[0], 1e-12, _UPPER[2])
         start = (p0[0], 0.0, p0[2])
 
+    last = [None, None]  # the time constant of the last call and its step terms
+
     def resid(p):
-        return predict(p, grid, c, y0, coup) - y1
+        # the Jacobian's step in the coupling keeps tau: its terms are those of the last call
+        tau = p[0] / p[2]
+        if last[0] != tau:
+            last[:] = tau, step_terms(grid, c, tau)
+        return predict(p, grid, c, y0, coup, last[1]) - y1
 
     sol = least_squares(resid, start, bounds=(lower, upper), loss='soft_l1', f_scale=scale,
                         x_scale='jac', method='trf', xtol=1e-10, ftol=1e-10, max_nfev=200)

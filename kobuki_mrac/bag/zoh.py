@@ -38,7 +38,7 @@ import numpy as np
 from kobuki_mrac.core.model import Theta
 
 __all__ = ['CHANNELS', 'CHANNEL_PARAMS', 'channel_params', 'theta_from_channels', 'coupling',
-           'Grid', 'build_grid', 'kernel_sum', 'predict']
+           'Grid', 'build_grid', 'kernel_sum', 'step_terms', 'predict']
 
 #: The two channels, in the order of the command columns.
 CHANNELS = ('v', 'w')
@@ -120,6 +120,9 @@ class Grid(NamedTuple):
     neg_rem: np.ndarray    # -rem, and -(rem + length): the kernel's exponents times tau
     neg_end: np.ndarray
     u_col: tuple           # the two columns of u, contiguous
+    whole: np.ndarray      # steps over which one command is held (one piece, the whole step)
+    whole_u: tuple         # their command, per channel
+    split: tuple           # the other pieces: (owner, neg_rem, neg_end, (u_v, u_w))
 
 
 def _command_breakpoints(cmd_t, cmd_v, cmd_w, delay, timeout):
@@ -186,20 +189,60 @@ def build_grid(t, cmd_t, cmd_v, cmd_w, delay, timeout, gap):
         np.zeros((0, 2))
     jk = np.searchsorted(bp_t, t[steps], side='right') - 1
     u_start = np.where((jk >= 0)[:, None], bp_u[np.clip(jk, 0, None)], 0.0)
-    return Grid(steps, dt, own, rem, length, u, u_mean, u_start, -rem, -(rem + length),
-                (np.ascontiguousarray(u[:, 0]), np.ascontiguousarray(u[:, 1])))
+    neg_rem, neg_end = -rem, -(rem + length)
+    # a step of one piece that ends at t[k+1] and is exactly the step long: its kernel weight
+    # exp(-0 / tau) - exp(-dt / tau) is 1 - a_k, with the a_k of predict() (same bits)
+    pieces = np.bincount(own, minlength=len(steps))
+    whole = (pieces[own] == 1) & (rem == 0.0) & (length == dt[own])
+    split = ~whole
+    return Grid(steps, dt, own, rem, length, u, u_mean, u_start, neg_rem, neg_end,
+                (np.ascontiguousarray(u[:, 0]), np.ascontiguousarray(u[:, 1])),
+                own[whole], (u[whole, 0], u[whole, 1]),
+                (own[split], neg_rem[split], neg_end[split], (u[split, 0], u[split, 1])))
 
 
-def kernel_sum(grid, c, tau):
-    """Integral of the command of channel ``c`` over each step with the model kernel."""
-    w = np.exp(grid.neg_rem / tau)
-    w -= np.exp(grid.neg_end / tau)
-    w *= grid.u_col[c]
-    return np.bincount(grid.owner, weights=w, minlength=len(grid.k))
+def kernel_sum(grid, c, tau, a=None):
+    """
+    Integral of the command of channel ``c`` over each step with the model kernel.
+
+    Each piece weighs ``exp(-rem / tau) - exp(-(rem + length) / tau)`` times its command,
+    summed per step in piece order; a step over which one command is held weighs ``1 - a_k``
+    (``a``: ``exp(-dt / tau)`` of every step, computed when not given), the same number.
+    """
+    if a is None:
+        a = np.exp(-grid.dt / tau)
+    owner, neg_rem, neg_end, u = grid.split
+    w = np.exp(neg_rem / tau)
+    w -= np.exp(neg_end / tau)
+    w *= u[c]
+    # (no weights at all give integer zeros)
+    out = np.bincount(owner, weights=w, minlength=len(grid.k)).astype(np.float64, copy=False)
+    w = 1.0 - a[grid.whole]
+    w *= grid.whole_u[c]
+    out[grid.whole] += w
+    return out
 
 
-def predict(p, grid, c, y0, coup):
-    """One-step prediction of channel ``c`` for parameters ``p = (time, coupling, gain)``."""
-    tau = p[0] / p[2]
+def step_terms(grid, c, tau):
+    """Return ``(a, kernel)`` of channel ``c`` at a time constant: what :func:`predict` needs."""
     a = np.exp(-grid.dt / tau)
-    return a * y0 + (1.0 - a) * p[1] * coup / p[2] + kernel_sum(grid, c, tau) / p[2]
+    return a, kernel_sum(grid, c, tau, a)
+
+
+def predict(p, grid, c, y0, coup, terms=None):
+    """
+    One-step prediction of channel ``c`` for parameters ``p = (time, coupling, gain)``.
+
+    ``terms``: :func:`step_terms` at ``tau = p[0] / p[2]`` when the caller has them already
+    (they do not depend on the coupling).
+    """
+    a, ks = terms if terms is not None else step_terms(grid, c, p[0] / p[2])
+    # a y0 + (1 - a) p1 coup / p2 + ks / p2, evaluated in this order
+    out = a * y0
+    tmp = 1.0 - a
+    tmp *= p[1]
+    tmp *= coup
+    tmp /= p[2]
+    out += tmp
+    out += ks / p[2]
+    return out

@@ -80,7 +80,7 @@ _SETTLE = 0.2
 #: reference samples the recorder pairs with the odometry (all of any run)
 _REFERENCE_CAPACITY = 10_000_000
 #: the values the recorder keeps per message of each topic (of the arrays: their length)
-_WIDTHS = (('odom', 5), ('ground_truth', 5), ('reference', 5), ('u_c', 2), ('error', 3),
+_WIDTHS = (('odometry', 5), ('ground_truth', 5), ('reference', 5), ('u_c', 2), ('error', 3),
            ('model', 2), ('theta_hat', sum(c.startswith('theta_hat_') for c in TRACE_COLUMNS)),
            ('theta_c', sum(c.startswith('theta_c_') for c in TRACE_COLUMNS)), ('status', 2),
            ('cmd', 2))
@@ -117,7 +117,8 @@ class TraceRecorder(Node):
         self._malformed = {'theta_hat': [], 'theta_c': [], 'status': []}
         self._refs = (None, None)  # (samples replayed, their ReferenceBuffer)
         q = qos.record_qos()
-        self.create_subscription(Odometry, topics.ODOM, self._store_odom(self._logs['odom']), q)
+        self.create_subscription(Odometry, topics.ODOM, self._store_odom(self._logs['odometry']),
+                                 q)
         self.create_subscription(Odometry, topics.GROUND_TRUTH,
                                  self._store_odom(self._logs['ground_truth']), q)
         self.create_subscription(Odometry, topics.REFERENCE,
@@ -203,8 +204,8 @@ class TraceRecorder(Node):
             if key not in ('theta_hat', 'theta_c', 'status') and (
                     key != 'cmd' or self._stamped):
                 last[key] = _last_by_stamp(stamps)
-        odom, at_odom = last['odom']
-        at = {'odom': at_odom}
+        odom, at_odom = last['odometry']
+        at = {'odometry': at_odom}
         keep = np.ones(len(odom), dtype=bool)
         by_stamp = ('ground_truth', 'u_c', 'error', 'model') + (('cmd',) * self._stamped)
         for key in by_stamp:
@@ -270,8 +271,8 @@ class TraceRecorder(Node):
             return values[key][at[key]]
 
         rows = np.hstack([head[:, :1], col('ground_truth'), head[:, 1:], col('u_c'), col('model'),
-                          col('cmd'), col('theta_hat'), col('theta_c'), col('error'), col('odom'),
-                          col('status')])
+                          col('cmd'), col('theta_hat'), col('theta_c'), col('error'),
+                          col('odometry'), col('status')])
         return Trace(rows, TRACE_COLUMNS, dict(meta or {}))
 
 
