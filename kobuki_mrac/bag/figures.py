@@ -85,49 +85,71 @@ def fit_figures(ident, rls, folder, title=''):
         Figure title prefix.
 
     """
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     a = ident.series
     t0 = a['t'][0]
     t = a['t'] - t0
 
-    def line(ax, x, y, *args, **kwargs):
-        return ax.plot(*envelope(x, y), *args, **kwargs)
+    def new_figure(figsize):
+        fig = Figure(figsize=figsize)
+        FigureCanvasAgg(fig)
+        return fig
+
+    def y_ticks(ax):
+        # four y intervals are enough to read a level; every tick is an artist to draw
+        ax.locator_params(axis='y', nbins=4)
+        ax.grid(True, alpha=0.3)
+
+    # one figure for both channels: the second takes the first's artists with new data
+    fig = new_figure((11, 6.5))
+    axes = fig.subplots(2, 1, sharex=True, gridspec_kw={'height_ratios': [3, 1]})
+    lines = None
     for ch, unit in (('v', 'm/s'), ('w', 'rad/s')):
-        fig, axes = plt.subplots(2, 1, figsize=(11, 6.5), sharex=True,
-                                 gridspec_kw={'height_ratios': [3, 1]})
+        data = [(t, a[f'{ch}_cmd']), (t, a[ch]), (t, a[f'{ch}_1step']), (t, a[f'{ch}_free']),
+                (t, a[f'{ch}_1step'] - a[ch]), (t, a[f'{ch}_free'] - a[ch])]
+        data = [envelope(x, y) for x, y in data]
         ax = axes[0]
-        ax.step(*envelope(t, a[f'{ch}_cmd']), where='post', color='0.6', lw=0.8,
-                label='command (held)')
-        line(ax, t, a[ch], 'k', lw=1.0, label='measured')
-        line(ax, t, a[f'{ch}_1step'], 'C0', lw=0.8, label='one-step prediction')
-        line(ax, t, a[f'{ch}_free'], 'C3', lw=0.8, label='free-run simulation')
+        if lines is None:
+            lines = [ax.step(*data[0], where='post', color='0.6', lw=0.8,
+                             label='command (held)')[0],
+                     ax.plot(*data[1], 'k', lw=1.0, label='measured')[0],
+                     ax.plot(*data[2], 'C0', lw=0.8, label='one-step prediction')[0],
+                     ax.plot(*data[3], 'C3', lw=0.8, label='free-run simulation')[0],
+                     axes[1].plot(*data[4], 'C0', lw=0.6, label='one-step error')[0],
+                     axes[1].plot(*data[5], 'C3', lw=0.6, label='free-run error')[0]]
+            ax.legend(loc='upper right', fontsize=8)
+            y_ticks(ax)
+            axes[1].set_xlabel('t [s] from the first odometry sample')
+            axes[1].legend(loc='upper right', fontsize=8)
+            y_ticks(axes[1])
+            fig.subplots_adjust(**_MARGINS_FIT)
+        else:
+            for ln, xy in zip(lines, data):
+                ln.set_data(*xy)
+            for x in axes:
+                x.relim()
+                x.autoscale_view()
         f = ident.channels[ch]
         ax.set_title(f'{title}{ch}: one-step R^2 {f["one_step"]["r2"]:.3f}, free-run R^2 '
                      f'{f["free_run"]["r2"]:.3f} (delay {ident.delay_steps} samples)')
         ax.set_ylabel(f'{ch} [{unit}]')
-        ax.legend(loc='upper right', fontsize=8)
-        ax.grid(True, alpha=0.3)
-        line(axes[1], t, a[f'{ch}_1step'] - a[ch], 'C0', lw=0.6, label='one-step error')
-        line(axes[1], t, a[f'{ch}_free'] - a[ch], 'C3', lw=0.6, label='free-run error')
         axes[1].set_ylabel(f'error [{unit}]')
-        axes[1].set_xlabel('t [s] from the first odometry sample')
-        axes[1].legend(loc='upper right', fontsize=8)
-        axes[1].grid(True, alpha=0.3)
-        fig.subplots_adjust(**_MARGINS_FIT)
         fig.savefig(os.path.join(folder, f'fit_{ch}.png'), dpi=100, pil_kwargs=_PNG)
-        plt.close(fig)
 
-    fig, axes = plt.subplots(3, 2, figsize=(11, 7.5), sharex=True)
+    def line(ax, x, y, *args, **kwargs):
+        return ax.plot(*envelope(x, y), *args, **kwargs)
+
+    fig = new_figure((11, 7.5))
+    axes = fig.subplots(3, 2, sharex=True)
     tr = rls['t'] - t0
     batch = ident.theta.as_array()
     for i, ax in enumerate(axes.T.ravel()):
         line(ax, tr, rls['theta'][:, i], 'C0', lw=1.0, label='RLS (online)')
         ax.axhline(batch[i], color='C3', ls='--', lw=1.0, label='batch fit')
         ax.set_ylabel(f'theta{i + 1}')
-        ax.grid(True, alpha=0.3)
+        y_ticks(ax)
     axes[0, 0].legend(fontsize=8)
     axes[-1, 0].set_xlabel('t [s]')
     axes[-1, 1].set_xlabel('t [s]')
@@ -135,4 +157,3 @@ def fit_figures(ident, rls, folder, title=''):
                  f'{rls["dt"] * 1e3:.1f} ms)')
     fig.subplots_adjust(**_MARGINS_RLS)
     fig.savefig(os.path.join(folder, 'rls.png'), dpi=100, pil_kwargs=_PNG)
-    plt.close(fig)

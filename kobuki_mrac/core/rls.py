@@ -204,17 +204,25 @@ def theta_to_arx(theta, dt):
     return (av, bv, bv * theta.theta3), (aw, bw, bw * theta.theta5)
 
 
-def _project(p, dt, g, alpha_bounds=None):
-    """Project ``(alpha, beta, gamma, delta)`` onto the bounds; return it and theta, offset."""
-    if alpha_bounds is None:
-        alpha_bounds = (math.exp(-dt / g.tau_min), math.exp(-dt / g.tau_max))
-    a_lo, a_hi = alpha_bounds
+def _bounds(dt, g):
+    """Return what :func:`_project` needs of the settings: the bounds of alpha, 1/gain, c, d."""
+    return (math.exp(-dt / g.tau_min), math.exp(-dt / g.tau_max), 1.0 / g.gain_max,
+            1.0 / g.gain_min, g.coupling_max, g.offset_max)
+
+
+def _project(p, dt, bounds):
+    """
+    Project ``(alpha, beta, gamma[, delta])`` onto the bounds; return it and theta, offset.
+
+    ``bounds`` from :func:`_bounds`; a missing ``delta`` is 0.
+    """
+    a_lo, a_hi, inv_lo, inv_hi, c_max, d_max = bounds
     a = min(max(p[0], a_lo), a_hi)
-    inv_gain = (1.0 - a) / p[1] if p[1] > 0.0 else 1.0 / g.gain_min
-    inv_gain = min(max(inv_gain, 1.0 / g.gain_max), 1.0 / g.gain_min)
+    inv_gain = (1.0 - a) / p[1] if p[1] > 0.0 else inv_hi
+    inv_gain = min(max(inv_gain, inv_lo), inv_hi)
     b = (1.0 - a) / inv_gain
-    c = min(max(p[2] / b, -g.coupling_max), g.coupling_max)
-    d = min(max(p[3] / b, -g.offset_max), g.offset_max)
+    c = min(max(p[2] / b, -c_max), c_max)
+    d = min(max((p[3] if len(p) > 3 else 0.0) / b, -d_max), d_max)
     tc = -dt / math.log(a)
     # (alpha, beta, gamma, delta), (time-constant parameter, coupling, inverse gain), offset
     return [a, b, c * b, d * b], (tc * inv_gain, c, inv_gain), d
@@ -293,45 +301,50 @@ class _Channel:
 
     def _update3(self, phi, y):
         # the same update as the generic loop, unrolled for three parameters (the hot path)
-        (c0, c1, c2) = self.cov
+        (c00, c01, c02), (c10, c11, c12), (c20, c21, c22) = self.cov
         f0, f1, f2 = phi[0], phi[1], phi[2]
-        q0 = c0[0] * f0 + c0[1] * f1 + c0[2] * f2
-        q1 = c1[0] * f0 + c1[1] * f1 + c1[2] * f2
-        q2 = c2[0] * f0 + c2[1] * f1 + c2[2] * f2
+        q0 = c00 * f0 + c01 * f1 + c02 * f2
+        q1 = c10 * f0 + c11 * f1 + c12 * f2
+        q2 = c20 * f0 + c21 * f1 + c22 * f2
         lam = self.lam
         den = lam + f0 * q0 + f1 * q1 + f2 * q2
         k0, k1, k2 = q0 / den, q1 / den, q2 / den
-        p = self.p
-        err = y - (p[0] * f0 + p[1] * f1 + p[2] * f2)
-        p[0] += k0 * err
-        p[1] += k1 * err
-        p[2] += k2 * err
+        p0, p1, p2 = p = self.p
+        err = y - (p0 * f0 + p1 * f1 + p2 * f2)
+        p[0] = p0 + k0 * err
+        p[1] = p1 + k1 * err
+        p[2] = p2 + k2 * err
         il = 1.0 / lam
-        c0[0] = (c0[0] - k0 * q0) * il
-        c0[1] = (c0[1] - k0 * q1) * il
-        c0[2] = (c0[2] - k0 * q2) * il
-        c1[0] = (c1[0] - k1 * q0) * il
-        c1[1] = (c1[1] - k1 * q1) * il
-        c1[2] = (c1[2] - k1 * q2) * il
-        c2[0] = (c2[0] - k2 * q0) * il
-        c2[1] = (c2[1] - k2 * q1) * il
-        c2[2] = (c2[2] - k2 * q2) * il
-        tr = c0[0] + c1[1] + c2[2]
+        c00 = (c00 - k0 * q0) * il
+        c01 = (c01 - k0 * q1) * il
+        c02 = (c02 - k0 * q2) * il
+        c10 = (c10 - k1 * q0) * il
+        c11 = (c11 - k1 * q1) * il
+        c12 = (c12 - k1 * q2) * il
+        c20 = (c20 - k2 * q0) * il
+        c21 = (c21 - k2 * q1) * il
+        c22 = (c22 - k2 * q2) * il
+        tr = c00 + c11 + c22
         if tr > self.p_max:
             sc = self.p_max / tr
-            for ci in (c0, c1, c2):
-                ci[0] *= sc
-                ci[1] *= sc
-                ci[2] *= sc
+            c00 *= sc
+            c01 *= sc
+            c02 *= sc
+            c10 *= sc
+            c11 *= sc
+            c12 *= sc
+            c20 *= sc
+            c21 *= sc
+            c22 *= sc
+        self.cov = [[c00, c01, c02], [c10, c11, c12], [c20, c21, c22]]
         om = 1.0 - lam if lam < 1.0 else 1e-3
-        i0, i1, i2 = self.info
-        i0[0] = lam * i0[0] + om * f0 * f0
-        i0[1] = lam * i0[1] + om * f0 * f1
-        i0[2] = lam * i0[2] + om * f0 * f2
-        i1[1] = lam * i1[1] + om * f1 * f1
-        i1[2] = lam * i1[2] + om * f1 * f2
-        i2[2] = lam * i2[2] + om * f2 * f2
-        i1[0], i2[0], i2[1] = i0[1], i0[2], i1[2]
+        (i00, i01, i02), (_, i11, i12), (_, _, i22) = self.info
+        i01 = lam * i01 + om * f0 * f1
+        i02 = lam * i02 + om * f0 * f2
+        i12 = lam * i12 + om * f1 * f2
+        self.info = [[lam * i00 + om * f0 * f0, i01, i02],
+                     [i01, lam * i11 + om * f1 * f1, i12],
+                     [i02, i12, lam * i22 + om * f2 * f2]]
         return err
 
     def excitation(self):
@@ -376,8 +389,10 @@ class RlsEstimator:
         g = self.gains
         pv, pw = theta_to_arx(self.theta0, self.dt)
         n = 4 if g.offset_max > 0.0 else 3
-        pv, _, _ = _project(list(pv) + [0.0], self.dt, g)
-        pw, _, _ = _project(list(pw) + [0.0], self.dt, g)
+        self._bounds = _bounds(self.dt, g)
+        self._select = (g.min_regressor * g.min_regressor,) + g.error_dead_zone
+        pv, _, _ = _project(pv, self.dt, self._bounds)
+        pw, _, _ = _project(pw, self.dt, self._bounds)
         self._v = _Channel(pv[:n], g.p0, g.forgetting, g.p_max, n)
         self._w = _Channel(pw[:n], g.p0, g.forgetting, g.p_max, n)
         self._offset = (0.0, 0.0)
@@ -385,7 +400,6 @@ class RlsEstimator:
         self._theta_t = tuple(self.theta0.as_array().tolist())
         self._x_prev = None
         self._u_hist = deque(maxlen=int(g.delay_steps) + 1)
-        self._alpha_bounds = (math.exp(-self.dt / g.tau_min), math.exp(-self.dt / g.tau_max))
         self.n_updates = 0
         #: prior one-step prediction errors of the last sample, (v, w) [m/s, rad/s]
         self.prediction_error = (0.0, 0.0)
@@ -415,8 +429,8 @@ class RlsEstimator:
         for ch in (self._v, self._w):
             ch.lam = gains.forgetting
             ch.p_max = gains.p_max
-        self._alpha_bounds = (math.exp(-self.dt / gains.tau_min),
-                              math.exp(-self.dt / gains.tau_max))
+        self._bounds = _bounds(self.dt, gains)
+        self._select = (gains.min_regressor * gains.min_regressor,) + gains.error_dead_zone
 
     @property
     def theta(self):
@@ -491,40 +505,40 @@ class RlsEstimator:
         if not (abs(u0n) < _HUGE and abs(u1n) < _HUGE and abs(xv) < _HUGE and abs(xw) < _HUGE):
             self.interrupt()  # neither this sample nor the next regression over it
             return False
-        self._u_hist.append((u0n, u1n))
+        hist = self._u_hist
+        hist.append((u0n, u1n))
         x_prev, self._x_prev = self._x_prev, (xv, xw)
-        if x_prev is None or len(self._u_hist) < self._u_hist.maxlen:
+        if x_prev is None or len(hist) < hist.maxlen:
             return False
-        u = self._u_hist[0]
+        u0, u1 = hist[0]
         v0, w0 = x_prev
-        g = self.gains
+        ch_v, ch_w = self._v, self._w
         used = False
-        dz_v, dz_w = g.error_dead_zone
-        phi_v = (v0, u[0], w0 * w0, 1.0)
-        phi_w = (w0, u[1], -v0 * w0, 1.0)
-        pv, pw = self._v.p, self._w.p
-        if self._v.n == 3:
-            ev = xv - (pv[0] * v0 + pv[1] * u[0] + pv[2] * phi_v[2])
-            ew = xw - (pw[0] * w0 + pw[1] * u[1] + pw[2] * phi_w[2])
+        mr2, dz_v, dz_w = self._select
+        phi_v = (v0, u0, w0 * w0, 1.0)
+        phi_w = (w0, u1, -v0 * w0, 1.0)
+        pv, pw = ch_v.p, ch_w.p
+        if ch_v.n == 3:
+            ev = xv - (pv[0] * v0 + pv[1] * u0 + pv[2] * phi_v[2])
+            ew = xw - (pw[0] * w0 + pw[1] * u1 + pw[2] * phi_w[2])
         else:
-            ev = xv - self._v.predict(phi_v)
-            ew = xw - self._w.predict(phi_w)
+            ev = xv - ch_v.predict(phi_v)
+            ew = xw - ch_w.predict(phi_w)
         self.prediction_error = (ev, ew)
-        mr2 = g.min_regressor * g.min_regressor
-        if u[0] * u[0] + v0 * v0 > mr2 and (dz_v <= 0.0 or abs(ev) > dz_v):
-            self._v.update(phi_v, xv)
+        if u0 * u0 + v0 * v0 > mr2 and (dz_v <= 0.0 or abs(ev) > dz_v):
+            ch_v.update(phi_v, xv)
             used = True
-        if u[1] * u[1] + w0 * w0 > mr2 and (dz_w <= 0.0 or abs(ew) > dz_w):
-            self._w.update(phi_w, xw)
+        if u1 * u1 + w0 * w0 > mr2 and (dz_w <= 0.0 or abs(ew) > dz_w):
+            ch_w.update(phi_w, xw)
             used = True
         if used:
             self.n_updates += 1
-            n = self._v.n
-            raw_v, raw_w = self._v.p, self._w.p
-            pv, (t1, t3, t4), dv = _project(raw_v + [0.0], self.dt, g, self._alpha_bounds)
-            pw, (t2, t5, t6), dw = _project(raw_w + [0.0], self.dt, g, self._alpha_bounds)
+            n = ch_v.n
+            raw_v, raw_w = ch_v.p, ch_w.p
+            pv, (t1, t3, t4), dv = _project(raw_v, self.dt, self._bounds)
+            pw, (t2, t5, t6), dw = _project(raw_w, self.dt, self._bounds)
             self._raw = (raw_v, pv, raw_w, pw)  # for at_bounds, computed when asked
-            self._v.p, self._w.p = pv[:n], pw[:n]
+            ch_v.p, ch_w.p = pv[:n], pw[:n]
             self._theta_t = (t1, t2, t3, t4, t5, t6)
             self._theta = None
             self._offset = (dv, dw)
