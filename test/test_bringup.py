@@ -60,6 +60,24 @@ def test_outputs_match_the_offline_simulator(recorded):
     assert m['rms_position'] == pytest.approx(m_sim['rms_position'], rel=0.0, abs=1e-12)
 
 
+#: sha256 of the trace.csv of the fixture's run (repr of every float), as the trace recorder
+#: wrote it before its store became compact (commit 1b246b2): the pairing must not change a bit
+TRACE_SHA256 = '805645497381ea3459829e7db80ed5f8b3dcaec1d0729fc11996ec107a78eb0d'
+
+
+def test_trace_bytes_unchanged(recorded):
+    """
+    The lockstep trace is the one of the recorder before it became compact, byte for byte.
+
+    A change of the chain's numbers (a controller, a plant, a default) changes the digest too:
+    then check that the recorder is not the cause (``complete_stamps`` and ``trace`` of the
+    old and the new recorder side by side on one run) and record the new digest here.
+    """
+    import hashlib
+    out, _ = recorded
+    assert hashlib.sha256((out / 'trace.csv').read_bytes()).hexdigest() == TRACE_SHA256
+
+
 def test_record_writes_a_jazzy_mcap_bag_of_every_chain_topic(recorded):
     from kobuki_mrac.bag.reader import open_bag
     from kobuki_mrac.bringup import RECORDED_TOPICS
