@@ -76,9 +76,10 @@ class ColumnLog:
         """
         if len(values) != self.width:
             raise ValueError(f'a row of {self.width} values expected, got {len(values)}')
-        self._stamps.append(stamp_ns)
+        stamps = self._stamps
+        stamps.append(stamp_ns)
         self._values.extend(values)
-        if len(self._stamps) == self.block_rows:
+        if len(stamps) == self.block_rows:
             if self._file is None:
                 self._file = tempfile.TemporaryFile(prefix='kobuki_mrac_columns.')
             self._stamps.tofile(self._file)

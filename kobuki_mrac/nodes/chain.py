@@ -133,35 +133,45 @@ class TraceRecorder(Node):
                            ('status', topics.STATUS)):
             self.create_subscription(Float64MultiArray, topic, self._store_array(key), q)
         self.create_subscription(TwistStamped if stamped else Twist, topics.CMD_VEL,
-                                 self._store_twist(self._logs['cmd']), q)
+                                 self._store_twist(self._logs['cmd'], stamped), q)
 
     @staticmethod
     def _store_odom(log):
+        append = log.append
+
         def cb(msg):
             o = odometry_sample(msg)
-            log.append(o.stamp_ns, o[1:])
+            append(o.stamp_ns, o[1:])
         return cb
 
     @staticmethod
-    def _store_twist(log):
-        # a Twist (cmd_vel by order) has no stamp: 0 is stored
-        def cb(msg):
-            log.append(stamp_to_ns(msg.header.stamp) if isinstance(msg, TwistStamped) else 0,
-                       twist_values(msg))
-        return cb
+    def _store_twist(log, stamped=True):
+        append = log.append
+        if not stamped:  # a Twist (cmd_vel by order) has no stamp: 0 is stored
+            def cb(msg):
+                append(0, (msg.linear.x, msg.angular.z))
+            return cb
+
+        def cb_stamped(msg):
+            append(stamp_to_ns(msg.header.stamp), twist_values(msg))
+        return cb_stamped
 
     def _store_array(self, key):
-        log, bad, width = self._logs[key], self._malformed[key], self._widths[key]
+        append, bad, width = self._logs[key].append, self._malformed[key], self._widths[key]
+        log = self._logs[key]
         # status: the first two values (saturated, adapting) are the trace's
         exact = key != 'status'
 
         def cb(msg):
             data = msg.data
-            if len(data) == width or not exact and len(data) > width:
-                log.append(0, data[:width])
+            n = len(data)
+            if n == width:
+                append(0, data)
+            elif n > width and not exact:
+                append(0, data[:width])
             else:  # kept in its place (the pairing is by order); trace() refuses to use it
                 bad.append(len(log))
-                log.append(0, (float('nan'),) * width)
+                append(0, (float('nan'),) * width)
         return cb
 
     def _on_error(self, msg):
