@@ -40,9 +40,10 @@ def _grid(seed, delay, timeout):
 
 
 def _plain_kernel_sum(grid, c, tau):
-    w = np.exp(grid.neg_rem / tau)
-    w -= np.exp(grid.neg_end / tau)
-    w *= grid.u_col[c]
+    # as the code did before: every piece, exponents -rem and -(rem + length)
+    w = np.exp(-grid.rem / tau)
+    w -= np.exp(-(grid.rem + grid.length) / tau)
+    w *= np.ascontiguousarray(grid.u[:, c])
     return np.bincount(grid.owner, weights=w, minlength=len(grid.k))
 
 

@@ -18,6 +18,9 @@ The figures of ``kobuki_mrac tune``: ``fit_v.png``, ``fit_w.png`` and ``rls.png`
 A long bag has far more samples than a figure has pixels: each line is drawn through the
 smallest and the largest sample of each of :data:`BUCKETS` runs of samples (and a gap where a
 run has one), which looks the same at the figure's resolution and keeps drawing time bounded.
+Most of the rest of the drawing time is artists: the figures are drawn on Agg without pyplot,
+``fit_w.png`` reuses the figure of ``fit_v.png`` with new data, and each y axis has about four
+intervals.
 """
 
 import os

@@ -117,12 +117,9 @@ class Grid(NamedTuple):
     u: np.ndarray          # (pieces, 2) command held over the piece
     u_mean: np.ndarray     # (steps, 2) time-averaged command over the step
     u_start: np.ndarray    # (steps, 2) command held at t[k] (for the figures)
-    neg_rem: np.ndarray    # -rem, and -(rem + length): the kernel's exponents times tau
-    neg_end: np.ndarray
-    u_col: tuple           # the two columns of u, contiguous
     whole: np.ndarray      # steps over which one command is held (one piece, the whole step)
     whole_u: tuple         # their command, per channel
-    split: tuple           # the other pieces: (owner, neg_rem, neg_end, (u_v, u_w))
+    split: tuple           # the other pieces: (owner, -rem, -(rem + length), (u_v, u_w))
 
 
 def _command_breakpoints(cmd_t, cmd_v, cmd_w, delay, timeout):
@@ -195,8 +192,7 @@ def build_grid(t, cmd_t, cmd_v, cmd_w, delay, timeout, gap):
     pieces = np.bincount(own, minlength=len(steps))
     whole = (pieces[own] == 1) & (rem == 0.0) & (length == dt[own])
     split = ~whole
-    return Grid(steps, dt, own, rem, length, u, u_mean, u_start, neg_rem, neg_end,
-                (np.ascontiguousarray(u[:, 0]), np.ascontiguousarray(u[:, 1])),
+    return Grid(steps, dt, own, rem, length, u, u_mean, u_start,
                 own[whole], (u[whole, 0], u[whole, 1]),
                 (own[split], neg_rem[split], neg_end[split], (u[split, 0], u[split, 1])))
 
