@@ -43,8 +43,10 @@ ROSDEP = {
 }
 #: PyPI only (no rosdep key): installed with pip, see the README (apsw comes with rosbags)
 PIP_ONLY = {'rosbags', 'mcap', 'apsw'}
-_LOCAL = {'kobuki_mrac', 'test_nodes_ros', 'conftest', '_bags', '_tune_golden', 'ament_flake8',
-          'ament_pep257', 'setuptools'}
+#: our own modules: the package, every module of test/ (its shared helpers test/_*.py included)
+#: and the build and lint tools
+_LOCAL = {'kobuki_mrac', 'ament_flake8', 'ament_pep257', 'setuptools'} | {
+    p.stem for p in (ROOT / 'test').glob('*.py')}
 
 
 def _imports(paths):
