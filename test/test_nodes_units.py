@@ -20,6 +20,7 @@ carry the ``ros`` mark (skipped without rclpy); the stamp matching is pure Pytho
 """
 
 import math
+from types import SimpleNamespace
 
 import pytest
 
@@ -122,6 +123,49 @@ def test_stamps_and_labelled_arrays():
     assert list(msg.data) == [0.25, 1.0]
     with pytest.raises(ValueError):
         labelled_array('x', ['a'], [1.0, 2.0])
+
+
+@pytest.mark.ros
+def test_messages_set_in_place_serialise_as_the_ones_built():
+    # the nodes publish one message object per publisher, its fields set again each period:
+    # after any earlier values it must go out byte for byte as a freshly built message
+    import numpy as np
+    from builtin_interfaces.msg import Time
+    from geometry_msgs.msg import Twist, TwistStamped, Vector3Stamped
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Header
+
+    from kobuki_mrac.nodes import convert as c
+    names = ('a', 'b', 'c')
+    reused = {'stamp': Time(), 'header': Header(), 'twist': Twist(), 'stamped': TwistStamped(),
+              'vector': Vector3Stamped(), 'odom': Odometry(), 'ref': Odometry(),
+              'array': c.labelled_array('x', names, [0.0] * 3)}
+    cov = ([0.1, 0.2, 1e6, 1e6, 1e6, 0.3], [0.4, 1e6, 1e6, 1e6, 1e6, 0.5])
+    cases = [(1_797_033_831_906_454_480, 'base_footprint', 0.25, -1.5, 3.0),
+             (999_999_999, 'b', np.float64(-0.7), np.float64(2.5), -3.1),
+             (0, '', 0.0, -0.0, 1e-300)]
+    for ns, frame, a, b, yaw in cases:
+        ref = SimpleNamespace(x=a, y=b, yaw=yaw, v=b, w=a)  # what a RefSample has
+        pairs = [
+            (c.set_stamp(reused['stamp'], ns), c.ns_to_stamp(ns)),
+            (c.set_header(reused['header'], ns, frame),
+             Header(stamp=c.ns_to_stamp(ns), frame_id=frame)),
+            (c.set_twist(reused['twist'], a, b), c.twist_message(a, b)),
+            (c.set_twist_stamped(reused['stamped'], ns, frame, a, b),
+             c.twist_stamped_message(ns, frame, a, b)),
+            (c.set_vector3_stamped(reused['vector'], ns, frame, a, b, yaw),
+             c.vector3_stamped(ns, frame, a, b, yaw)),
+            (c.set_odometry(reused['odom'], ns, 'odom', frame, a, b, yaw, b, a, *cov),
+             c.odometry_message(ns, 'odom', frame, a, b, yaw, b, a, *cov)),
+            (c.set_reference(reused['ref'], ns, 'odom', ref),
+             c.reference_message(ns, 'odom', ref)),
+            (c.set_array_data(reused['array'], (a, b, yaw)),
+             c.labelled_array('x', names, (a, b, yaw)))]
+        for got, built in pairs:
+            assert serialize_message(got) == serialize_message(built), type(built).__name__
+    with pytest.raises(ValueError, match='3 names for 2 values'):
+        c.set_array_data(reused['array'], [1.0, 2.0])
 
 
 def test_timeline_pause_resume_is_continuous():

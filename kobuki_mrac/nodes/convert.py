@@ -36,10 +36,12 @@ from kobuki_mrac.app.sync import ns_to_sec, sec_to_ns
 from kobuki_mrac.core import angles
 
 __all__ = ['OdomSample', 'yaw_to_quaternion', 'quaternion_to_yaw', 'stamp_to_ns', 'ns_to_stamp',
-           'ns_to_sec', 'sec_to_ns', 'odometry_message', 'odometry_sample', 'reference_message',
-           'twist_message', 'twist_stamped_message', 'twist_values', 'labelled_array',
-           'array_labels', 'vector3_stamped', 'path_message', 'joint_state_message',
-           'all_finite', 'diagnostic_array', 'odometry_fields', 'OdomFields']
+           'set_stamp', 'ns_to_sec', 'sec_to_ns', 'odometry_message', 'set_odometry',
+           'odometry_sample', 'reference_message', 'set_reference', 'twist_message',
+           'twist_stamped_message', 'twist_values', 'labelled_array', 'array_labels',
+           'vector3_stamped', 'set_header', 'set_twist', 'set_twist_stamped', 'set_array_data',
+           'set_vector3_stamped', 'path_message', 'joint_state_message', 'all_finite',
+           'diagnostic_array', 'odometry_fields', 'OdomFields']
 
 
 class OdomSample(NamedTuple):
@@ -111,8 +113,23 @@ def stamp_to_ns(stamp):
 
 def ns_to_stamp(ns):
     """Return integer nanoseconds as a ``builtin_interfaces/Time``."""
+    return set_stamp(Time(), ns)
+
+
+def set_stamp(stamp, ns):
+    """
+    Set a ``builtin_interfaces/Time`` in place to integer nanoseconds (as :func:`ns_to_stamp`).
+
+    Returns
+    -------
+    builtin_interfaces.msg.Time
+        ``stamp``.
+
+    """
     ns = int(ns)
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+    stamp.sec = ns // 1_000_000_000
+    stamp.nanosec = ns % 1_000_000_000
+    return stamp
 
 
 def _covariance(diag):
@@ -144,15 +161,34 @@ def odometry_message(stamp_ns, frame_id, child_frame_id, x, y, yaw, v, w,
         The message.
 
     """
-    msg = Odometry()
-    msg.header.stamp = ns_to_stamp(stamp_ns)
-    msg.header.frame_id = frame_id
+    return set_odometry(Odometry(), stamp_ns, frame_id, child_frame_id, x, y, yaw, v, w,
+                        pose_covariance, twist_covariance)
+
+
+def set_odometry(msg, stamp_ns, frame_id, child_frame_id, x, y, yaw, v, w,
+                 pose_covariance=None, twist_covariance=None):
+    """
+    Set a planar ``nav_msgs/Odometry`` in place (as :func:`odometry_message` builds it).
+
+    The fields :func:`odometry_message` leaves at zero are left as they are; a covariance not
+    given is left as it is.
+
+    Returns
+    -------
+    nav_msgs.msg.Odometry
+        ``msg``.
+
+    """
+    set_header(msg.header, stamp_ns, frame_id)
     msg.child_frame_id = child_frame_id
-    msg.pose.pose.position.x = float(x)
-    msg.pose.pose.position.y = float(y)
-    msg.pose.pose.orientation = yaw_to_quaternion(float(yaw))
-    msg.twist.twist.linear.x = float(v)
-    msg.twist.twist.angular.z = float(w)
+    pose = msg.pose.pose
+    pose.position.x = float(x)
+    pose.position.y = float(y)
+    q = pose.orientation
+    q.x, q.y, q.z, q.w = angles.yaw_to_quaternion(float(yaw))
+    twist = msg.twist.twist
+    twist.linear.x = float(v)
+    twist.angular.z = float(w)
     if pose_covariance is not None:
         msg.pose.covariance = _covariance(pose_covariance)
     if twist_covariance is not None:
@@ -226,25 +262,83 @@ def reference_message(stamp_ns, frame_id, ref, child_frame_id=''):
         Pose ``q_r``, twist ``(v_r, 0, 0, 0, 0, w_r)``.
 
     """
-    return odometry_message(stamp_ns, frame_id, child_frame_id, ref.x, ref.y, ref.yaw, ref.v,
-                            ref.w)
+    return set_reference(Odometry(), stamp_ns, frame_id, ref, child_frame_id)
 
 
-def twist_message(v, w):
-    """Return a ``geometry_msgs/Twist`` with ``linear.x = v``, ``angular.z = w``."""
-    msg = Twist()
+def set_reference(msg, stamp_ns, frame_id, ref, child_frame_id=''):
+    """
+    Set a ``trajectory/reference`` message in place (as :func:`reference_message` builds it).
+
+    Returns
+    -------
+    nav_msgs.msg.Odometry
+        ``msg``.
+
+    """
+    return set_odometry(msg, stamp_ns, frame_id, child_frame_id, ref.x, ref.y, ref.yaw, ref.v,
+                        ref.w)
+
+
+def set_header(header, stamp_ns, frame_id):
+    """
+    Set a ``std_msgs/Header`` in place: its stamp (as :func:`ns_to_stamp`) and frame.
+
+    Returns
+    -------
+    std_msgs.msg.Header
+        ``header``.
+
+    """
+    set_stamp(header.stamp, stamp_ns)
+    header.frame_id = frame_id
+    return header
+
+
+def set_twist(msg, v, w):
+    """
+    Set ``linear.x = v``, ``angular.z = w`` of a ``geometry_msgs/Twist`` in place.
+
+    The other four components are left as they are (zero in a message built by
+    :func:`twist_message` and only ever set here).
+
+    Returns
+    -------
+    geometry_msgs.msg.Twist
+        ``msg``.
+
+    """
     msg.linear.x = float(v)
     msg.angular.z = float(w)
     return msg
 
 
+def set_twist_stamped(msg, stamp_ns, frame_id, v, w):
+    """
+    Set a ``geometry_msgs/TwistStamped`` in place (:func:`set_header`, :func:`set_twist`).
+
+    A node that publishes one message object again and again (``publish`` serialises at the
+    call) saves building a message per period; the message published is the same as
+    :func:`twist_stamped_message` builds.
+
+    Returns
+    -------
+    geometry_msgs.msg.TwistStamped
+        ``msg``.
+
+    """
+    set_header(msg.header, stamp_ns, frame_id)
+    set_twist(msg.twist, v, w)
+    return msg
+
+
+def twist_message(v, w):
+    """Return a ``geometry_msgs/Twist`` with ``linear.x = v``, ``angular.z = w``."""
+    return set_twist(Twist(), v, w)
+
+
 def twist_stamped_message(stamp_ns, frame_id, v, w):
     """Return a ``geometry_msgs/TwistStamped`` with ``linear.x = v``, ``angular.z = w``."""
-    msg = TwistStamped()
-    msg.header.stamp = ns_to_stamp(stamp_ns)
-    msg.header.frame_id = frame_id
-    msg.twist = twist_message(v, w)
-    return msg
+    return set_twist_stamped(TwistStamped(), stamp_ns, frame_id, v, w)
 
 
 def twist_values(msg):
@@ -283,12 +377,38 @@ def labelled_array(label, names, values):
         The message.
 
     """
-    vals = [float(v) for v in values]
-    if len(vals) != len(names):
-        raise ValueError(f'{len(names)} names for {len(vals)} values')
     msg = Float64MultiArray()
-    msg.layout.dim = [MultiArrayDimension(label=f'{label}:{",".join(names)}', size=len(vals),
-                                          stride=len(vals))]
+    msg.layout.dim = [MultiArrayDimension(label=f'{label}:{",".join(names)}', size=len(names),
+                                          stride=len(names))]
+    return set_array_data(msg, values)
+
+
+def set_array_data(msg, values):
+    """
+    Set the values of a :func:`labelled_array` message in place (its layout is kept).
+
+    Parameters
+    ----------
+    msg : std_msgs.msg.Float64MultiArray
+        A message built by :func:`labelled_array`.
+    values : sequence of float
+        As many values as the layout has names.
+
+    Returns
+    -------
+    std_msgs.msg.Float64MultiArray
+        ``msg``.
+
+    Raises
+    ------
+    ValueError
+        For a number of values other than the layout's.
+
+    """
+    vals = [float(v) for v in values]
+    n = msg.layout.dim[0].size
+    if len(vals) != n:
+        raise ValueError(f'{n} names for {len(vals)} values')
     msg.data = vals
     return msg
 
@@ -311,12 +431,24 @@ def array_labels(msg):
 
 def vector3_stamped(stamp_ns, frame_id, x, y, z):
     """Return a ``geometry_msgs/Vector3Stamped``."""
-    msg = Vector3Stamped()
-    msg.header.stamp = ns_to_stamp(stamp_ns)
-    msg.header.frame_id = frame_id
-    msg.vector.x = float(x)
-    msg.vector.y = float(y)
-    msg.vector.z = float(z)
+    return set_vector3_stamped(Vector3Stamped(), stamp_ns, frame_id, x, y, z)
+
+
+def set_vector3_stamped(msg, stamp_ns, frame_id, x, y, z):
+    """
+    Set a ``geometry_msgs/Vector3Stamped`` in place (as :func:`vector3_stamped` builds it).
+
+    Returns
+    -------
+    geometry_msgs.msg.Vector3Stamped
+        ``msg``.
+
+    """
+    set_header(msg.header, stamp_ns, frame_id)
+    vec = msg.vector
+    vec.x = float(x)
+    vec.y = float(y)
+    vec.z = float(z)
     return msg
 
 

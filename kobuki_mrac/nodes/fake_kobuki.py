@@ -77,7 +77,7 @@ from kobuki_mrac.nodes import parameters
 from kobuki_mrac.nodes import params
 from kobuki_mrac.nodes import qos
 from kobuki_mrac.nodes.convert import (all_finite, diagnostic_array, joint_state_message,
-                                       ns_to_sec, ns_to_stamp, odometry_message, sec_to_ns,
+                                       ns_to_sec, sec_to_ns, set_odometry, set_stamp,
                                        stamp_to_ns, twist_values)
 from kobuki_mrac.nodes.runner import run
 
@@ -158,6 +158,10 @@ class FakeKobuki(Node):
                                         qos.JOINT_STATES)
         self._diag_pub = qos.publisher(self, DiagnosticArray, topics.DIAGNOSTICS,
                                        qos.DIAGNOSTICS)
+        # one message per publisher, its fields set per step (publish serialises at the call)
+        self._odom_msg = Odometry()
+        self._gt_msg = Odometry()
+        self._clock_msg = ClockMsg()
         self._cmd_sub = qos.subscription(self, TwistStamped if self._stamped else Twist,
                                          topics.CMD_VEL, self._on_cmd,
                                          qos.COMMAND)
@@ -214,17 +218,21 @@ class FakeKobuki(Node):
     def _publish_step(self):
         stamp = self.stamp_ns
         if self.lockstep:
-            self._clock_pub.publish(ClockMsg(clock=ns_to_stamp(stamp)))
+            self._publish_clock(stamp)
         m = self.base.measure()
         gt = self.base.ground_truth
         pose_cov, twist_cov = odometry_covariances(self.config.effects)
         odom_f, base_f = self._frames
-        self._odom_pub.publish(odometry_message(stamp, odom_f, base_f, m.x, m.y, m.yaw, m.v,
-                                                m.w, pose_cov, twist_cov))
-        self._gt_pub.publish(odometry_message(stamp, odom_f, base_f, gt.x, gt.y, gt.yaw, gt.v,
-                                              gt.w))
+        self._odom_pub.publish(set_odometry(self._odom_msg, stamp, odom_f, base_f, m.x, m.y,
+                                            m.yaw, m.v, m.w, pose_cov, twist_cov))
+        self._gt_pub.publish(set_odometry(self._gt_msg, stamp, odom_f, base_f, gt.x, gt.y,
+                                          gt.yaw, gt.v, gt.w))
         self._joint_pub.publish(self._joint_state(stamp, gt.v, gt.w))
         self.counters.bump('steps')
+
+    def _publish_clock(self, stamp_ns):
+        set_stamp(self._clock_msg.clock, stamp_ns)
+        self._clock_pub.publish(self._clock_msg)
 
     def _joint_state(self, stamp, v, w):
         positions, velocities = wheel_joints(self.base.geometry, self.base.wheel_travel, v, w,
@@ -302,7 +310,7 @@ class FakeKobuki(Node):
         if not self.started:
             # hold the chain's clock at the start time, so that it is set before step 0 (a
             # jump from 0 at step 0 would look like a silence of a second to the watchdogs)
-            self._clock_pub.publish(ClockMsg(clock=ns_to_stamp(self.stamp_ns)))
+            self._publish_clock(self.stamp_ns)
             ready = v['lockstep_autostart'] and \
                 self._odom_pub.get_subscription_count() >= v['lockstep_subscribers'] and \
                 self._cmd_sub.get_publisher_count() >= 1

@@ -71,8 +71,8 @@ from kobuki_mrac.app.telemetry import Counters
 from kobuki_mrac.nodes import parameters
 from kobuki_mrac.nodes import params
 from kobuki_mrac.nodes import qos
-from kobuki_mrac.nodes.convert import (diagnostic_array, odometry_fields, twist_stamped_message,
-                                       vector3_stamped)
+from kobuki_mrac.nodes.convert import (diagnostic_array, odometry_fields, set_twist_stamped,
+                                       set_vector3_stamped)
 from kobuki_mrac.nodes.runner import DIAGNOSTIC_LEVELS, run, Throttle, write_log
 
 __all__ = ['KinematicControllerNode', 'main']
@@ -108,6 +108,9 @@ class KinematicControllerNode(Node):
                                       qos.STATE)
         self._diag_pub = qos.publisher(self, DiagnosticArray, topics.DIAGNOSTICS,
                                        qos.DIAGNOSTICS)
+        # one message per publisher, its fields set per period (publish serialises at the call)
+        self._cmd_msg = TwistStamped()
+        self._err_msg = Vector3Stamped()
         qos.subscription(self, Odometry, topics.REFERENCE, self._on_reference,
                          qos.REFERENCE)
         qos.subscription(self, Odometry, topics.ODOM, self._on_odom, qos.ODOMETRY_IN)
@@ -154,11 +157,11 @@ class KinematicControllerNode(Node):
         """Publish and log, in order, what the loop returned."""
         for item in items:
             if isinstance(item, KinematicCommand):
-                self._cmd_pub.publish(twist_stamped_message(item.stamp_ns, item.frame, item.v,
-                                                            item.w))
+                self._cmd_pub.publish(set_twist_stamped(self._cmd_msg, item.stamp_ns,
+                                                        item.frame, item.v, item.w))
                 if item.error is not None:
-                    self._err_pub.publish(vector3_stamped(item.stamp_ns, item.frame,
-                                                          *item.error))
+                    self._err_pub.publish(set_vector3_stamped(self._err_msg, item.stamp_ns,
+                                                              item.frame, *item.error))
             else:
                 write_log(self, self._log, item)
 

@@ -81,8 +81,8 @@ from kobuki_mrac.nodes import parameters
 from kobuki_mrac.nodes import params
 from kobuki_mrac.nodes import qos
 from kobuki_mrac.nodes.convert import (diagnostic_array, labelled_array, odometry_fields,
-                                       stamp_to_ns, twist_message, twist_stamped_message,
-                                       twist_values)
+                                       set_array_data, set_twist, set_twist_stamped,
+                                       stamp_to_ns, twist_values)
 from kobuki_mrac.nodes.runner import DIAGNOSTIC_LEVELS, run, Throttle, write_log
 
 __all__ = ['MracCompensatorNode', 'main', 'STATUS_NAMES']
@@ -136,6 +136,13 @@ class MracCompensatorNode(Node):
                                          qos.STATE)
         self._diag_pub = qos.publisher(self, DiagnosticArray, topics.DIAGNOSTICS,
                                        qos.DIAGNOSTICS)
+        # one message per publisher, its fields set per period (publish serialises at the call)
+        self._cmd_msg = TwistStamped() if self._stamped else Twist()
+        self._model_msg = TwistStamped()
+        self._theta_msg = labelled_array('theta_hat', THETA_NAMES, [0.0] * len(THETA_NAMES))
+        self._theta_c_msg = labelled_array('theta_c', THETA_C_NAMES,
+                                           [0.0] * len(THETA_C_NAMES))
+        self._status_msg = labelled_array('status', STATUS_NAMES, [0.0] * len(STATUS_NAMES))
         qos.subscription(self, Odometry, topics.ODOM, self._on_odom, qos.ODOMETRY_IN)
         if velocity_mode:
             qos.subscription(self, TwistStamped if self._stamped else Twist, topics.CMD_VEL_IN,
@@ -229,17 +236,18 @@ class MracCompensatorNode(Node):
 
     def _publish_command(self, cmd):
         if self._stamped:  # one frame for every command, zeros included
-            self._cmd_pub.publish(twist_stamped_message(cmd.stamp_ns, self._frame, cmd.v,
-                                                        cmd.w))
+            self._cmd_pub.publish(set_twist_stamped(self._cmd_msg, cmd.stamp_ns, self._frame,
+                                                    cmd.v, cmd.w))
         else:
-            self._cmd_pub.publish(twist_message(cmd.v, cmd.w))
+            self._cmd_pub.publish(set_twist(self._cmd_msg, cmd.v, cmd.w))
 
     def _publish_telemetry(self, t):
         out = t.out
-        self._model_pub.publish(twist_stamped_message(t.stamp_ns, t.frame, out.v_m, out.w_m))
-        self._theta_pub.publish(labelled_array('theta_hat', THETA_NAMES, out.theta_hat))
-        self._theta_c_pub.publish(labelled_array('theta_c', THETA_C_NAMES, out.theta_c))
-        self._status_pub.publish(labelled_array('status', STATUS_NAMES, t.status))
+        self._model_pub.publish(set_twist_stamped(self._model_msg, t.stamp_ns, t.frame,
+                                                  out.v_m, out.w_m))
+        self._theta_pub.publish(set_array_data(self._theta_msg, out.theta_hat))
+        self._theta_c_pub.publish(set_array_data(self._theta_c_msg, out.theta_c))
+        self._status_pub.publish(set_array_data(self._status_msg, t.status))
 
     # ------------------------------------------------------------------ watchdog, services
 

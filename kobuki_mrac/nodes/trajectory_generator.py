@@ -55,8 +55,8 @@ from kobuki_mrac.app.telemetry import Counters
 from kobuki_mrac.nodes import parameters
 from kobuki_mrac.nodes import params
 from kobuki_mrac.nodes import qos
-from kobuki_mrac.nodes.convert import (diagnostic_array, ns_to_sec, path_message,
-                                       reference_message, sec_to_ns)
+from kobuki_mrac.nodes.convert import (diagnostic_array, ns_to_sec, path_message, sec_to_ns,
+                                       set_reference)
 from kobuki_mrac.nodes.runner import run
 
 __all__ = ['TrajectoryGenerator', 'Timeline', 'main']
@@ -91,6 +91,7 @@ class TrajectoryGenerator(Node):
         self._path_pub = qos.publisher(self, Path, topics.PATH, qos.PATH)
         self._diag_pub = qos.publisher(self, DiagnosticArray, topics.DIAGNOSTICS,
                                        qos.DIAGNOSTICS)
+        self._ref_msg = Odometry()  # its fields set per sample (publish serialises at the call)
         self.create_service(Trigger, topics.TRAJECTORY_START, self._on_start)
         self.create_service(SetBool, topics.TRAJECTORY_PAUSE, self._on_pause)
         self.create_service(Trigger, topics.TRAJECTORY_RESET, self._on_reset)
@@ -152,7 +153,7 @@ class TrajectoryGenerator(Node):
                 f're-anchored, trajectory continues at tau = {tau:.3f} s')
             self.counters.bump('clock_jumps')
         for s, r in due.samples:
-            self._pub.publish(reference_message(s, self._frame, r))
+            self._pub.publish(set_reference(self._ref_msg, s, self._frame, r))
             self.counters.bump('published')
 
     def _on_tick(self):
