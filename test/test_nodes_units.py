@@ -126,14 +126,14 @@ def test_stamps_and_labelled_arrays():
 
 
 @pytest.mark.ros
-def test_messages_set_in_place_serialise_as_the_ones_built():
+def test_messages_set_in_place_are_the_ones_built():
     # the nodes publish one message object per publisher, its fields set again each period:
-    # after any earlier values it must go out byte for byte as a freshly built message
+    # after any earlier values it must be, and go out as, a freshly built message
     import numpy as np
     from builtin_interfaces.msg import Time
     from geometry_msgs.msg import Twist, TwistStamped, Vector3Stamped
     from nav_msgs.msg import Odometry
-    from rclpy.serialization import serialize_message
+    from rclpy.serialization import deserialize_message, serialize_message
     from std_msgs.msg import Header
 
     from kobuki_mrac.nodes import convert as c
@@ -143,7 +143,7 @@ def test_messages_set_in_place_serialise_as_the_ones_built():
               'array': c.labelled_array('x', names, [0.0] * 3)}
     cov = ([0.1, 0.2, 1e6, 1e6, 1e6, 0.3], [0.4, 1e6, 1e6, 1e6, 1e6, 0.5])
     cases = [(1_797_033_831_906_454_480, 'base_footprint', 0.25, -1.5, 3.0),
-             (999_999_999, 'b', np.float64(-0.7), np.float64(2.5), -3.1),
+             (999_999_999, 'b', np.float64(-0.7), np.float64(2.5), np.float64(-3.1)),
              (0, '', 0.0, -0.0, 1e-300)]
     for ns, frame, a, b, yaw in cases:
         ref = SimpleNamespace(x=a, y=b, yaw=yaw, v=b, w=a)  # what a RefSample has
@@ -162,10 +162,62 @@ def test_messages_set_in_place_serialise_as_the_ones_built():
              c.reference_message(ns, 'odom', ref)),
             (c.set_array_data(reused['array'], (a, b, yaw)),
              c.labelled_array('x', names, (a, b, yaw)))]
-        for got, built in pairs:
-            assert serialize_message(got) == serialize_message(built), type(built).__name__
+        for got, built in pairs:  # repr: every field, floats exactly (-0.0, nan), types
+            assert repr(got) == repr(built)
+            # and so on the wire (bytes compared through rclpy: the CDR padding is not set)
+            back = deserialize_message(serialize_message(got), type(built))
+            assert repr(back) == repr(deserialize_message(serialize_message(built), type(built)))
     with pytest.raises(ValueError, match='3 names for 2 values'):
         c.set_array_data(reused['array'], [1.0, 2.0])
+
+
+@pytest.mark.ros
+def test_serialized_odometry_and_commands_read_as_the_messages():
+    # the nodes subscribe raw and read the CDR bytes (cdr.py): every field as rclpy's message
+    # gives it, the odd cases (non-ASCII frames, other encodings, short buffers) through rclpy
+    from geometry_msgs.msg import TwistStamped
+    from rclpy.serialization import serialize_message
+
+    from kobuki_mrac.nodes import cdr
+    from kobuki_mrac.nodes import convert as c
+    nan, inf = float('nan'), float('inf')
+    frames = ['odom', '', 'base_footprint', 'x' * 301, 'od\u00f6m']
+    values = [(0.25, -1.5, 3.0, 0.1, -0.2), (nan, inf, -1.0, -0.0, 1e300),
+              (-5e-324, 2.0, -3.1, nan, 0.0)]
+    stamps = [(1_797_033_831, 906_454_480), (0, 0), (-1, 5), (3, 1_000_000_000),
+              (2_147_483_647, 4_294_967_295)]
+    odom, twist = cdr.odometry_reader(), cdr.stamped_twist_reader()
+    n = n_odd = 0
+    for i, frame in enumerate(frames):
+        for j, (x, y, yaw, v, w) in enumerate(values):
+            for k, (sec, nanosec) in enumerate(stamps):
+                child = frames[(i + j + k) % len(frames)]
+                m = c.odometry_message(0, frame, child, x, y, yaw, v, w,
+                                       [0.1 * k] * 6, [0.2 * j] * 6)
+                m.header.stamp.sec, m.header.stamp.nanosec = sec, nanosec
+                m.pose.pose.orientation.x = (0.0, nan, -inf)[j]  # not a pure yaw, not unit
+                m.pose.pose.position.z = m.twist.twist.linear.y = 7.0  # not read
+                u = c.twist_stamped_message(0, frame, v, w)
+                u.header.stamp.sec, u.header.stamp.nanosec = sec, nanosec
+                assert repr(odom(serialize_message(m))) == repr(c.odometry_fields(m))
+                assert repr(twist(serialize_message(u))) == repr(c.twist_stamped_fields(u))
+                n += 1
+                n_odd += not (frame.isascii() and child.isascii())
+    # the direct reading is the one used for ASCII frames; rclpy only for the others
+    assert odom.deserialized == n_odd and 0 < n_odd < n
+    assert twist.deserialized == len(values) * len(stamps)
+    data = serialize_message(c.odometry_message(5, 'odom', 'base', 1.0, 2.0, 0.5, 0.1, 0.2))
+    assert cdr.odometry_fields_cdr(data) == c.odometry_fields(
+        c.odometry_message(5, 'odom', 'base', 1.0, 2.0, 0.5, 0.1, 0.2))
+    for bad in (b'\x00\x00' + data[2:], data[:-1], data[:40], b''):  # big endian, short
+        assert cdr.odometry_fields_cdr(bad) is None
+    # a NUL inside a string (no ROS writer sends one): rclpy's reading, up to the NUL
+    nul = data.replace(b'odom\x00', b'o\x00om\x00')
+    assert nul != data and cdr.odometry_fields_cdr(nul) is None
+    assert odom(nul).frame_id == 'o'
+    data = serialize_message(TwistStamped())
+    assert cdr.stamped_twist_fields_cdr(b'\x00\x07' + data[2:]) is None  # XCDR2
+    assert cdr.stamped_twist_fields_cdr(data[:-1]) is None
 
 
 def test_timeline_pause_resume_is_continuous():

@@ -277,9 +277,13 @@ def latency_breakdown(domain, n=500):
     """
     Time the callbacks of the two nodes and of the relays in this process (no middleware hop).
 
-    The node callbacks are called directly with the messages the latency run sends: the
-    kinematic controller's odometry callback (core law and two publishes), the compensator's
-    odometry and ``u_c`` callbacks (core MRAC step and five publishes), the relays' callbacks.
+    The node callbacks are called directly with the messages the latency run sends, as their
+    subscriptions hand them over: the kinematic controller's odometry callback (core law and
+    two publishes), the compensator's odometry and ``u_c`` callbacks (core MRAC step and five
+    publishes), serialized (they subscribe ``raw`` and read the bytes,
+    :mod:`kobuki_mrac.nodes.cdr`: the reading is in their time); the relays' callbacks with the
+    Python messages (rclpy builds them before the callback: about 70 us for an ``Odometry``, 35
+    us for a ``TwistStamped``, not in their time).
 
     Returns
     -------
@@ -290,6 +294,7 @@ def latency_breakdown(domain, n=500):
     """
     import rclpy
     from rclpy.context import Context
+    from rclpy.serialization import serialize_message
 
     from kobuki_mrac.nodes.convert import (odometry_message, reference_message,
                                            twist_stamped_message)
@@ -312,7 +317,8 @@ def latency_breakdown(domain, n=500):
         period = 20_000_000
         t0 = 1_000_000_000_000
         for j in range(12):  # the preview before the first odometry
-            kin._on_reference(reference_message(t0 + j * period, 'odom', traj.sample(j * 0.02)))
+            kin._on_reference(serialize_message(reference_message(t0 + j * period, 'odom',
+                                                                  traj.sample(j * 0.02))))
         clock = time.perf_counter_ns
         names = ('kinematic_controller odom', 'mrac_compensator odom',
                  'mrac_compensator u_c', 'relay odom -> TwistStamped',
@@ -322,24 +328,26 @@ def latency_breakdown(domain, n=500):
         for k in range(2 * n):
             stamp = t0 + k * period
             r = traj.sample(k * 0.02)
-            msgs.append((stamp, reference_message(stamp + 12 * period, 'odom',
-                                                  traj.sample((k + 12) * 0.02)),
-                         odometry_message(stamp, 'odom', 'base_footprint', r.x, r.y, r.yaw,
-                                          r.v, r.w)))
+            odom = odometry_message(stamp, 'odom', 'base_footprint', r.x, r.y, r.yaw, r.v,
+                                    r.w)
+            msgs.append((stamp, serialize_message(reference_message(
+                stamp + 12 * period, 'odom', traj.sample((k + 12) * 0.02))),
+                odom, serialize_message(odom)))
 
         def loop(first, count, record):
-            for stamp, ref, odom in msgs[first:first + count]:  # stamps only move forward
+            for stamp, ref, odom, odom_raw in msgs[first:first + count]:  # stamps go forward
                 z = clock()
                 kin._on_reference(ref)
                 a = clock()
-                kin._on_odom(odom)
+                kin._on_odom(odom_raw)
                 b = clock()
-                comp._on_odom(odom)
+                comp._on_odom(odom_raw)
                 c = clock()
                 out = kin.last_output
                 uc = twist_stamped_message(stamp, 'base_footprint', out.v_c, out.w_c)
+                uc_raw = serialize_message(uc)
                 d = clock()
-                comp._on_command(uc)
+                comp._on_command(uc_raw)
                 e = clock()
                 r_odom._cb(odom)
                 f = clock()

@@ -31,7 +31,7 @@ from nav_msgs.msg import Odometry, Path
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from kobuki_mrac.app.guard import OdomFields
+from kobuki_mrac.app.guard import OdomFields, stamp_valid
 from kobuki_mrac.app.sync import ns_to_sec, sec_to_ns
 from kobuki_mrac.core import angles
 
@@ -41,7 +41,8 @@ __all__ = ['OdomSample', 'yaw_to_quaternion', 'quaternion_to_yaw', 'stamp_to_ns'
            'twist_stamped_message', 'twist_values', 'labelled_array', 'array_labels',
            'vector3_stamped', 'set_header', 'set_twist', 'set_twist_stamped', 'set_array_data',
            'set_vector3_stamped', 'path_message', 'joint_state_message', 'all_finite',
-           'diagnostic_array', 'odometry_fields', 'OdomFields']
+           'diagnostic_array', 'odometry_fields', 'odom_fields', 'OdomFields', 'StampedTwist',
+           'stamped_twist', 'twist_stamped_fields']
 
 
 class OdomSample(NamedTuple):
@@ -108,7 +109,11 @@ def quaternion_to_yaw(q):
 
 def stamp_to_ns(stamp):
     """Return a ``builtin_interfaces/Time`` as integer nanoseconds."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+    return _ns(stamp.sec, stamp.nanosec)
+
+
+def _ns(sec, nanosec):
+    return int(sec) * 1_000_000_000 + int(nanosec)
 
 
 def ns_to_stamp(ns):
@@ -215,9 +220,66 @@ def odometry_fields(msg):
     p = msg.pose.pose
     q = p.orientation
     t = msg.twist.twist
-    return OdomFields(st.sec >= 0 and st.nanosec < 1_000_000_000, stamp_to_ns(st),
-                      msg.header.frame_id, msg.child_frame_id, p.position.x, p.position.y,
-                      quaternion_to_yaw(q), t.linear.x, t.angular.z, (q.x, q.y, q.z, q.w))
+    return odom_fields(st.sec, st.nanosec, msg.header.frame_id, msg.child_frame_id,
+                       p.position.x, p.position.y, (q.x, q.y, q.z, q.w), t.linear.x,
+                       t.angular.z)
+
+
+def odom_fields(sec, nanosec, frame_id, child_frame_id, x, y, quat, v, w):
+    """
+    Return the :class:`OdomFields` of an ``Odometry`` message's values (:func:`odometry_fields`).
+
+    Parameters
+    ----------
+    sec, nanosec : int
+        The header's stamp.
+    frame_id, child_frame_id : str
+        The frames.
+    x, y : float
+        ``pose.pose.position`` x and y.
+    quat : tuple of float
+        ``pose.pose.orientation`` ``(x, y, z, w)``.
+    v, w : float
+        ``twist.twist.linear.x`` and ``twist.twist.angular.z``.
+
+    Returns
+    -------
+    OdomFields
+        The fields.
+
+    """
+    return OdomFields(sec >= 0 and nanosec < 1_000_000_000, _ns(sec, nanosec), frame_id,
+                      child_frame_id, x, y, angles.quaternion_to_yaw(*quat), v, w, quat)
+
+
+class StampedTwist(NamedTuple):
+    """What the compensator reads of a ``TwistStamped`` (``u_c``)."""
+
+    valid_stamp: bool
+    stamp_ns: int
+    frame_id: str
+    v: float
+    w: float
+
+
+def stamped_twist(sec, nanosec, frame_id, v, w):
+    """Return the :class:`StampedTwist` of a TwistStamped's stamp, frame, ``(v, w)``."""
+    return StampedTwist(stamp_valid(sec, nanosec), _ns(sec, nanosec), frame_id, v, w)
+
+
+def twist_stamped_fields(msg):
+    """
+    Read a ``geometry_msgs/TwistStamped``: stamp validity and value, frame, ``(v, w)``.
+
+    Returns
+    -------
+    StampedTwist
+        The fields.
+
+    """
+    st = msg.header.stamp
+    t = msg.twist
+    return stamped_twist(st.sec, st.nanosec, msg.header.frame_id, t.linear.x, t.angular.z)
 
 
 def odometry_sample(msg):

@@ -68,6 +68,7 @@ from rclpy.node import Node
 from kobuki_mrac.app import topics
 from kobuki_mrac.app.kinematic_loop import KinematicCommand, KinematicLoop
 from kobuki_mrac.app.telemetry import Counters
+from kobuki_mrac.nodes import cdr
 from kobuki_mrac.nodes import parameters
 from kobuki_mrac.nodes import params
 from kobuki_mrac.nodes import qos
@@ -111,9 +112,11 @@ class KinematicControllerNode(Node):
         # one message per publisher, its fields set per period (publish serialises at the call)
         self._cmd_msg = TwistStamped()
         self._err_msg = Vector3Stamped()
+        # raw: the fields are read from the serialized bytes, no Python message built (cdr.py)
+        self._read_odom = cdr.odometry_reader()
         qos.subscription(self, Odometry, topics.REFERENCE, self._on_reference,
-                         qos.REFERENCE)
-        qos.subscription(self, Odometry, topics.ODOM, self._on_odom, qos.ODOMETRY_IN)
+                         qos.REFERENCE, raw=True)
+        qos.subscription(self, Odometry, topics.ODOM, self._on_odom, qos.ODOMETRY_IN, raw=True)
         self.create_timer(1.0, self._on_watchdog)
         self.get_logger().info(f'{cfg.kind} controller, limits v <= {cfg.limits.v_max} m/s, '
                                f'w <= {cfg.limits.w_max} rad/s')
@@ -147,11 +150,15 @@ class KinematicControllerNode(Node):
     def _now_ns(self):
         return self.get_clock().now().nanoseconds
 
+    def _odom_fields(self, msg):
+        """Read a raw subscription's bytes, or a message (a direct call)."""
+        return self._read_odom(msg) if isinstance(msg, bytes) else odometry_fields(msg)
+
     def _on_reference(self, msg):
-        self._emit(self.loop.reference(odometry_fields(msg), self._now_ns()))
+        self._emit(self.loop.reference(self._odom_fields(msg), self._now_ns()))
 
     def _on_odom(self, msg):
-        self._emit(self.loop.odometry(odometry_fields(msg), self._now_ns()))
+        self._emit(self.loop.odometry(self._odom_fields(msg), self._now_ns()))
 
     def _emit(self, items):
         """Publish and log, in order, what the loop returned."""

@@ -70,19 +70,19 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from kobuki_mrac.app import guard
 from kobuki_mrac.app import topics
 from kobuki_mrac.app.compensator_loop import (Command, CompensatorLoop, STATUS_NAMES,
                                               Telemetry, THETA_C_NAMES, THETA_NAMES, ZeroTimer)
 from kobuki_mrac.app.telemetry import Counters, Log
 from kobuki_mrac.app.velocity_request import (INPUT_MODES, RequestHolder, RequestPolicy,
                                               VELOCITY)
+from kobuki_mrac.nodes import cdr
 from kobuki_mrac.nodes import parameters
 from kobuki_mrac.nodes import params
 from kobuki_mrac.nodes import qos
 from kobuki_mrac.nodes.convert import (diagnostic_array, labelled_array, odometry_fields,
                                        set_array_data, set_twist, set_twist_stamped,
-                                       stamp_to_ns, twist_values)
+                                       twist_stamped_fields, twist_values)
 from kobuki_mrac.nodes.runner import DIAGNOSTIC_LEVELS, run, Throttle, write_log
 
 __all__ = ['MracCompensatorNode', 'main', 'STATUS_NAMES']
@@ -143,13 +143,16 @@ class MracCompensatorNode(Node):
         self._theta_c_msg = labelled_array('theta_c', THETA_C_NAMES,
                                            [0.0] * len(THETA_C_NAMES))
         self._status_msg = labelled_array('status', STATUS_NAMES, [0.0] * len(STATUS_NAMES))
-        qos.subscription(self, Odometry, topics.ODOM, self._on_odom, qos.ODOMETRY_IN)
+        # raw: the fields are read from the serialized bytes, no Python message built (cdr.py)
+        self._read_odom = cdr.odometry_reader()
+        self._read_command = cdr.stamped_twist_reader()
+        qos.subscription(self, Odometry, topics.ODOM, self._on_odom, qos.ODOMETRY_IN, raw=True)
         if velocity_mode:
             qos.subscription(self, TwistStamped if self._stamped else Twist, topics.CMD_VEL_IN,
                              self._on_request, qos.COMMAND)
         else:
             qos.subscription(self, TwistStamped, topics.KINEMATIC_CMD_VEL, self._on_command,
-                             qos.COMMAND)
+                             qos.COMMAND, raw=True)
         self.create_service(Trigger, topics.MRAC_RESET, self._on_reset)
         self._watchdog = self.create_timer(cfg.input_timeout / 4.0, self._on_watchdog)
         # zero commands at the control rate while the inputs are stale (cancelled otherwise)
@@ -208,16 +211,18 @@ class MracCompensatorNode(Node):
         return self.get_clock().now().nanoseconds
 
     def _on_odom(self, msg):
-        self._emit(self.loop.odometry(odometry_fields(msg), self._now_ns()))
+        """Take a raw subscription's bytes, or a message (a direct call)."""
+        f = self._read_odom(msg) if isinstance(msg, bytes) else odometry_fields(msg)
+        self._emit(self.loop.odometry(f, self._now_ns()))
 
     def _on_request(self, msg):
         self._emit(self.loop.request(*twist_values(msg), self._now_ns()))
 
     def _on_command(self, msg):
-        st = msg.header.stamp
-        v_c, w_c = twist_values(msg)
-        self._emit(self.loop.command(guard.stamp_valid(st.sec, st.nanosec), stamp_to_ns(st),
-                                     msg.header.frame_id, v_c, w_c, self._now_ns()))
+        """Take a raw subscription's bytes, or a message (a direct call)."""
+        u = self._read_command(msg) if isinstance(msg, bytes) else twist_stamped_fields(msg)
+        self._emit(self.loop.command(u.valid_stamp, u.stamp_ns, u.frame_id, u.v, u.w,
+                                     self._now_ns()))
 
     def _emit(self, items):
         """Publish and log, in order, what the loop returned."""

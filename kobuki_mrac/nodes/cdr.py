@@ -1,0 +1,177 @@
+# Copyright 2026 The kobuki_mrac authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The fields of serialized messages, read without building the Python message.
+
+rclpy builds a Python message for every message taken: an ``Odometry`` costs about 70 us (the
+generated classes build every nested message twice, the default and the one converted), a
+``TwistStamped`` about 35 us, where the fields the nodes read are a few numbers. A node
+subscribes ``raw`` (the serialized bytes) and reads them here: little-endian plain CDR (the
+encapsulation ``00 01``, what rmw_fastrtps_cpp and rmw_cyclonedds_cpp send on x86 and ARM)
+with ASCII frame names is read directly (about 2 us); anything else (another encoding, a
+non-ASCII or irregular string, a short buffer) is deserialized by rclpy and read from the
+message, so the fields are the same either way (``test_nodes_units`` checks it).
+"""
+
+import struct
+
+from geometry_msgs.msg import TwistStamped
+from nav_msgs.msg import Odometry
+from rclpy.serialization import deserialize_message
+
+from kobuki_mrac.nodes.convert import (odom_fields, odometry_fields, stamped_twist,
+                                       twist_stamped_fields)
+
+__all__ = ['odometry_fields_cdr', 'stamped_twist_fields_cdr', 'RawReader', 'odometry_reader',
+           'stamped_twist_reader']
+
+_LITTLE_ENDIAN_CDR = b'\x00\x01'  # the encapsulation kind (then two bytes of options)
+_HEADER = struct.Struct('<iII')  # stamp sec, nanosec, length of frame_id (with its NUL)
+_LENGTH = struct.Struct('<I')
+_POSE = struct.Struct('<7d')  # position x y z, orientation x y z w
+_TWIST = struct.Struct('<6d')  # linear x y z, angular x y z
+_COVARIANCE = 36 * 8
+_PAYLOAD = 4  # CDR aligns relative to the payload, after the encapsulation header
+
+
+def _string(data, o, n):
+    """
+    Read the CDR string of ``n`` bytes (its NUL included) at ``o``.
+
+    Returns
+    -------
+    tuple
+        ``(text, offset after it)``, or None when it is not plain ASCII ended by its only NUL
+        (rclpy's reading of such strings is left to rclpy).
+
+    """
+    end = o + n
+    raw = data[o:end - 1]
+    if n < 1 or end > len(data) or data[end - 1] != 0 or 0 in raw or not raw.isascii():
+        return None
+    return raw.decode('ascii'), end
+
+
+def _header(data):
+    """Read ``(sec, nanosec, frame_id, offset after it)``, None when not readable here."""
+    if data[:2] != _LITTLE_ENDIAN_CDR:
+        return None
+    sec, nanosec, n = _HEADER.unpack_from(data, _PAYLOAD)
+    frame = _string(data, _PAYLOAD + _HEADER.size, n)
+    if frame is None:
+        return None
+    return (sec, nanosec) + frame
+
+
+def _align(o, size):
+    return o + (-(o - _PAYLOAD) & (size - 1))
+
+
+def odometry_fields_cdr(data):
+    """
+    Read :func:`kobuki_mrac.nodes.convert.odometry_fields` of a serialized ``Odometry``.
+
+    Parameters
+    ----------
+    data : bytes
+        The serialized message (a ``raw`` subscription's).
+
+    Returns
+    -------
+    OdomFields or None
+        None when the bytes are not little-endian plain CDR with ASCII frames: deserialize.
+
+    """
+    try:
+        head = _header(data)
+        if head is None:
+            return None
+        sec, nanosec, frame, o = head
+        o = _align(o, 4)
+        (n,) = _LENGTH.unpack_from(data, o)
+        child = _string(data, o + 4, n)
+        if child is None:
+            return None
+        child, o = child
+        o = _align(o, 8)
+        x, y, _, qx, qy, qz, qw = _POSE.unpack_from(data, o)
+        o += _POSE.size + _COVARIANCE
+        v, _, _, _, _, w = _TWIST.unpack_from(data, o)
+        if o + _TWIST.size + _COVARIANCE > len(data):
+            return None
+    except struct.error:  # a short buffer
+        return None
+    return odom_fields(sec, nanosec, frame, child, x, y, (qx, qy, qz, qw), v, w)
+
+
+def stamped_twist_fields_cdr(data):
+    """
+    Read :func:`kobuki_mrac.nodes.convert.twist_stamped_fields` of a serialized TwistStamped.
+
+    Returns
+    -------
+    StampedTwist or None
+        None when the bytes are not little-endian plain CDR with an ASCII frame: deserialize.
+
+    """
+    try:
+        head = _header(data)
+        if head is None:
+            return None
+        sec, nanosec, frame, o = head
+        v, _, _, _, _, w = _TWIST.unpack_from(data, _align(o, 8))
+    except struct.error:
+        return None
+    return stamped_twist(sec, nanosec, frame, v, w)
+
+
+class RawReader:
+    """
+    Read the fields of a serialized message: directly when possible, else through rclpy.
+
+    Parameters
+    ----------
+    msg_type : type
+        The message class (to deserialize what is not read directly).
+    read_cdr : callable
+        Bytes -> fields, or None when it cannot read them.
+    read_msg : callable
+        Message -> the same fields.
+
+    """
+
+    def __init__(self, msg_type, read_cdr, read_msg):
+        self.msg_type = msg_type
+        self._read_cdr = read_cdr
+        self._read_msg = read_msg
+        self.deserialized = 0  # messages that went through rclpy
+
+    def __call__(self, data):
+        """Return the fields of ``data`` (bytes)."""
+        fields = self._read_cdr(data)
+        if fields is None:
+            self.deserialized += 1
+            fields = self._read_msg(deserialize_message(data, self.msg_type))
+        return fields
+
+
+def odometry_reader():
+    """Return the :class:`RawReader` of ``Odometry`` -> :class:`OdomFields`."""
+    return RawReader(Odometry, odometry_fields_cdr, odometry_fields)
+
+
+def stamped_twist_reader():
+    """Return the :class:`RawReader` of ``TwistStamped`` -> :class:`.convert.StampedTwist`."""
+    return RawReader(TwistStamped, stamped_twist_fields_cdr, twist_stamped_fields)
