@@ -186,7 +186,7 @@ def test_serialized_odometry_and_commands_read_as_the_messages():
               (-5e-324, 2.0, -3.1, nan, 0.0)]
     stamps = [(1_797_033_831, 906_454_480), (0, 0), (-1, 5), (3, 1_000_000_000),
               (2_147_483_647, 4_294_967_295)]
-    odom, twist = cdr.odometry_reader(), cdr.stamped_twist_reader()
+    odom, twist, bare = cdr.odometry_reader(), cdr.stamped_twist_reader(), cdr.twist_reader()
     n = n_odd = 0
     for i, frame in enumerate(frames):
         for j, (x, y, yaw, v, w) in enumerate(values):
@@ -201,11 +201,13 @@ def test_serialized_odometry_and_commands_read_as_the_messages():
                 u.header.stamp.sec, u.header.stamp.nanosec = sec, nanosec
                 assert repr(odom(serialize_message(m))) == repr(c.odometry_fields(m))
                 assert repr(twist(serialize_message(u))) == repr(c.twist_stamped_fields(u))
+                assert repr(bare(serialize_message(u.twist))) == repr(c.twist_values(u.twist))
                 n += 1
                 n_odd += not (frame.isascii() and child.isascii())
     # the direct reading is the one used for ASCII frames; rclpy only for the others
     assert odom.deserialized == n_odd and 0 < n_odd < n
     assert twist.deserialized == len(values) * len(stamps)
+    assert bare.deserialized == 0
     data = serialize_message(c.odometry_message(5, 'odom', 'base', 1.0, 2.0, 0.5, 0.1, 0.2))
     assert cdr.odometry_fields_cdr(data) == c.odometry_fields(
         c.odometry_message(5, 'odom', 'base', 1.0, 2.0, 0.5, 0.1, 0.2))
@@ -218,6 +220,10 @@ def test_serialized_odometry_and_commands_read_as_the_messages():
     data = serialize_message(TwistStamped())
     assert cdr.stamped_twist_fields_cdr(b'\x00\x07' + data[2:]) is None  # XCDR2
     assert cdr.stamped_twist_fields_cdr(data[:-1]) is None
+    data = serialize_message(c.twist_message(0.5, -0.25))
+    assert cdr.twist_values_cdr(data) == (0.5, -0.25)
+    assert cdr.twist_values_cdr(data[:-1]) is None
+    assert cdr.twist_values_cdr(b'\x00\x00' + data[2:]) is None
 
 
 def test_timeline_pause_resume_is_continuous():

@@ -27,15 +27,15 @@ message, so the fields are the same either way (``test_nodes_units`` checks it).
 
 import struct
 
-from geometry_msgs.msg import TwistStamped
+from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.serialization import deserialize_message
 
 from kobuki_mrac.nodes.convert import (odom_fields, odometry_fields, stamped_twist,
-                                       twist_stamped_fields)
+                                       twist_stamped_fields, twist_values)
 
-__all__ = ['odometry_fields_cdr', 'stamped_twist_fields_cdr', 'RawReader', 'odometry_reader',
-           'stamped_twist_reader']
+__all__ = ['odometry_fields_cdr', 'stamped_twist_fields_cdr', 'twist_values_cdr', 'RawReader',
+           'odometry_reader', 'stamped_twist_reader', 'twist_reader']
 
 _LITTLE_ENDIAN_CDR = b'\x00\x01'  # the encapsulation kind (then two bytes of options)
 _HEADER = struct.Struct('<iII')  # stamp sec, nanosec, length of frame_id (with its NUL)
@@ -137,6 +137,25 @@ def stamped_twist_fields_cdr(data):
     return stamped_twist(sec, nanosec, frame, v, w)
 
 
+def twist_values_cdr(data):
+    """
+    Read :func:`kobuki_mrac.nodes.convert.twist_values` of a serialized ``Twist``.
+
+    Returns
+    -------
+    tuple or None
+        ``(linear.x, angular.z)``; None when the bytes are not little-endian plain CDR.
+
+    """
+    if data[:2] != _LITTLE_ENDIAN_CDR:
+        return None
+    try:
+        v, _, _, _, _, w = _TWIST.unpack_from(data, _PAYLOAD)
+    except struct.error:
+        return None
+    return v, w
+
+
 class RawReader:
     """
     Read the fields of a serialized message: directly when possible, else through rclpy.
@@ -175,3 +194,8 @@ def odometry_reader():
 def stamped_twist_reader():
     """Return the :class:`RawReader` of ``TwistStamped`` -> :class:`.convert.StampedTwist`."""
     return RawReader(TwistStamped, stamped_twist_fields_cdr, twist_stamped_fields)
+
+
+def twist_reader():
+    """Return the :class:`RawReader` of ``Twist`` -> ``(linear.x, angular.z)``."""
+    return RawReader(Twist, twist_values_cdr, twist_values)

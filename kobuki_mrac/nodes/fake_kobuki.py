@@ -73,12 +73,13 @@ from kobuki_mrac.app.schedule import StampGrid
 from kobuki_mrac.app.telemetry import Counters
 from kobuki_mrac.core.base import KobukiBase
 from kobuki_mrac.core.wheels import WheelBase
+from kobuki_mrac.nodes import cdr
 from kobuki_mrac.nodes import parameters
 from kobuki_mrac.nodes import params
 from kobuki_mrac.nodes import qos
 from kobuki_mrac.nodes.convert import (all_finite, diagnostic_array, joint_state_message,
                                        ns_to_sec, sec_to_ns, set_odometry, set_stamp,
-                                       stamp_to_ns, twist_values)
+                                       twist_stamped_fields, twist_values)
 from kobuki_mrac.nodes.runner import run
 
 __all__ = ['FakeKobuki', 'main', 'make_base', 'MAX_COMMAND', 'LOCKSTEP_START']
@@ -162,9 +163,11 @@ class FakeKobuki(Node):
         self._odom_msg = Odometry()
         self._gt_msg = Odometry()
         self._clock_msg = ClockMsg()
+        # raw: the command is read from the serialized bytes, no Python message built (cdr.py)
+        self._read_cmd = cdr.stamped_twist_reader() if self._stamped else cdr.twist_reader()
         self._cmd_sub = qos.subscription(self, TwistStamped if self._stamped else Twist,
                                          topics.CMD_VEL, self._on_cmd,
-                                         qos.COMMAND)
+                                         qos.COMMAND, raw=True)
         # lockstep state
         self.started = False
         self.finished = False
@@ -330,7 +333,12 @@ class FakeKobuki(Node):
     # ------------------------------------------------------------------ commands
 
     def _on_cmd(self, msg):
-        v, w = twist_values(msg)
+        """Take a raw subscription's bytes, or a message (a direct call)."""
+        if isinstance(msg, bytes):
+            u = self._read_cmd(msg)
+        else:
+            u = twist_stamped_fields(msg) if self._stamped else twist_values(msg)
+        v, w = (u.v, u.w) if self._stamped else u
         if not all_finite(v, w) or abs(v) > MAX_COMMAND or abs(w) > MAX_COMMAND:
             self.counters.bump('command_rejected')
             self.get_logger().warn(f'cmd_vel ({v}, {w}) non-finite or beyond {MAX_COMMAND:g} '
@@ -339,8 +347,7 @@ class FakeKobuki(Node):
         self.last_command = (v, w)
         self.counters.bump('commands')
         if self.lockstep:
-            answer = self._waiting and (not self._stamped
-                                        or stamp_to_ns(msg.header.stamp) == self.stamp_ns)
+            answer = self._waiting and (not self._stamped or u.stamp_ns == self.stamp_ns)
             self.base.command(self.sim_time, v, w)
             if answer:
                 self._advance()
