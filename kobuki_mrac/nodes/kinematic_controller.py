@@ -68,11 +68,12 @@ from rclpy.node import Node
 from kobuki_mrac.app import topics
 from kobuki_mrac.app.kinematic_loop import KinematicCommand, KinematicLoop
 from kobuki_mrac.app.telemetry import Counters
+from kobuki_mrac.nodes import cdr
 from kobuki_mrac.nodes import parameters
 from kobuki_mrac.nodes import params
 from kobuki_mrac.nodes import qos
-from kobuki_mrac.nodes.convert import (diagnostic_array, odometry_fields, twist_stamped_message,
-                                       vector3_stamped)
+from kobuki_mrac.nodes.convert import (diagnostic_array, odometry_fields, set_twist_stamped,
+                                       set_vector3_stamped)
 from kobuki_mrac.nodes.runner import DIAGNOSTIC_LEVELS, run, Throttle, write_log
 
 __all__ = ['KinematicControllerNode', 'main']
@@ -108,9 +109,14 @@ class KinematicControllerNode(Node):
                                       qos.STATE)
         self._diag_pub = qos.publisher(self, DiagnosticArray, topics.DIAGNOSTICS,
                                        qos.DIAGNOSTICS)
+        # one message per publisher, its fields set per period (publish serialises at the call)
+        self._cmd_msg = TwistStamped()
+        self._err_msg = Vector3Stamped()
+        # raw: the fields are read from the serialized bytes, no Python message built (cdr.py)
+        self._read_odom = cdr.odometry_reader()
         qos.subscription(self, Odometry, topics.REFERENCE, self._on_reference,
-                         qos.REFERENCE)
-        qos.subscription(self, Odometry, topics.ODOM, self._on_odom, qos.ODOMETRY_IN)
+                         qos.REFERENCE, raw=True)
+        qos.subscription(self, Odometry, topics.ODOM, self._on_odom, qos.ODOMETRY_IN, raw=True)
         self.create_timer(1.0, self._on_watchdog)
         self.get_logger().info(f'{cfg.kind} controller, limits v <= {cfg.limits.v_max} m/s, '
                                f'w <= {cfg.limits.w_max} rad/s')
@@ -144,21 +150,25 @@ class KinematicControllerNode(Node):
     def _now_ns(self):
         return self.get_clock().now().nanoseconds
 
+    def _odom_fields(self, msg):
+        """Read a raw subscription's bytes, or a message (a direct call)."""
+        return self._read_odom(msg) if isinstance(msg, bytes) else odometry_fields(msg)
+
     def _on_reference(self, msg):
-        self._emit(self.loop.reference(odometry_fields(msg), self._now_ns()))
+        self._emit(self.loop.reference(self._odom_fields(msg), self._now_ns()))
 
     def _on_odom(self, msg):
-        self._emit(self.loop.odometry(odometry_fields(msg), self._now_ns()))
+        self._emit(self.loop.odometry(self._odom_fields(msg), self._now_ns()))
 
     def _emit(self, items):
         """Publish and log, in order, what the loop returned."""
         for item in items:
             if isinstance(item, KinematicCommand):
-                self._cmd_pub.publish(twist_stamped_message(item.stamp_ns, item.frame, item.v,
-                                                            item.w))
+                self._cmd_pub.publish(set_twist_stamped(self._cmd_msg, item.stamp_ns,
+                                                        item.frame, item.v, item.w))
                 if item.error is not None:
-                    self._err_pub.publish(vector3_stamped(item.stamp_ns, item.frame,
-                                                          *item.error))
+                    self._err_pub.publish(set_vector3_stamped(self._err_msg, item.stamp_ns,
+                                                              item.frame, *item.error))
             else:
                 write_log(self, self._log, item)
 
