@@ -204,19 +204,46 @@ def theta_to_arx(theta, dt):
     return (av, bv, bv * theta.theta3), (aw, bw, bw * theta.theta5)
 
 
-def _project(p, dt, g, alpha_bounds=None):
-    """Project ``(alpha, beta, gamma, delta)`` onto the bounds; return it and theta, offset."""
-    if alpha_bounds is None:
-        alpha_bounds = (math.exp(-dt / g.tau_min), math.exp(-dt / g.tau_max))
-    a_lo, a_hi = alpha_bounds
-    a = min(max(p[0], a_lo), a_hi)
-    inv_gain = (1.0 - a) / p[1] if p[1] > 0.0 else 1.0 / g.gain_min
-    inv_gain = min(max(inv_gain, 1.0 / g.gain_max), 1.0 / g.gain_min)
+def _bounds(dt, g):
+    """Return the projection's bounds: alpha, inverse gain, coupling, offset (per settings)."""
+    return (math.exp(-dt / g.tau_min), math.exp(-dt / g.tau_max), 1.0 / g.gain_max,
+            1.0 / g.gain_min, g.coupling_max, g.offset_max)
+
+
+def _project(p, dt, bounds):
+    """
+    Project ``(alpha, beta, gamma[, delta])`` onto the bounds; return it and theta, offset.
+
+    ``bounds`` from :func:`_bounds`. Without ``delta`` (three parameters) the offset is 0.
+    The clamps are written out: ``if lo > x: x = lo`` is ``max(x, lo)`` and
+    ``if hi < x: x = hi`` is ``min(x, hi)``, nan and signed zeros included.
+    """
+    a_lo, a_hi, ig_lo, ig_hi, c_max, d_max = bounds
+    a = p[0]
+    if a_lo > a:
+        a = a_lo
+    if a_hi < a:
+        a = a_hi
+    inv_gain = (1.0 - a) / p[1] if p[1] > 0.0 else ig_hi
+    if ig_lo > inv_gain:
+        inv_gain = ig_lo
+    if ig_hi < inv_gain:
+        inv_gain = ig_hi
     b = (1.0 - a) / inv_gain
-    c = min(max(p[2] / b, -g.coupling_max), g.coupling_max)
-    d = min(max(p[3] / b, -g.offset_max), g.offset_max)
+    c = p[2] / b
+    if -c_max > c:
+        c = -c_max
+    if c_max < c:
+        c = c_max
     tc = -dt / math.log(a)
-    # (alpha, beta, gamma, delta), (time-constant parameter, coupling, inverse gain), offset
+    # (alpha, beta, gamma[, delta]), (time-constant parameter, coupling, inverse gain), offset
+    if len(p) == 3:
+        return [a, b, c * b], (tc * inv_gain, c, inv_gain), 0.0
+    d = p[3] / b
+    if -d_max > d:
+        d = -d_max
+    if d_max < d:
+        d = d_max
     return [a, b, c * b, d * b], (tc * inv_gain, c, inv_gain), d
 
 
@@ -262,7 +289,7 @@ class _Channel:
 
     def update(self, phi, y):
         if self.n == 3:
-            return self._update3(phi, y)
+            return self._update3(phi[0], phi[1], phi[2], y)
         n = self.n
         rn = range(n)
         c = self.cov
@@ -291,10 +318,9 @@ class _Channel:
                 info[i][j] = self.lam * info[i][j] + one_m * phi[i] * phi[j]
         return err
 
-    def _update3(self, phi, y):
+    def _update3(self, f0, f1, f2, y):
         # the same update as the generic loop, unrolled for three parameters (the hot path)
         (c0, c1, c2) = self.cov
-        f0, f1, f2 = phi[0], phi[1], phi[2]
         q0 = c0[0] * f0 + c0[1] * f1 + c0[2] * f2
         q1 = c1[0] * f0 + c1[1] * f1 + c1[2] * f2
         q2 = c2[0] * f0 + c2[1] * f1 + c2[2] * f2
@@ -376,8 +402,9 @@ class RlsEstimator:
         g = self.gains
         pv, pw = theta_to_arx(self.theta0, self.dt)
         n = 4 if g.offset_max > 0.0 else 3
-        pv, _, _ = _project(list(pv) + [0.0], self.dt, g)
-        pw, _, _ = _project(list(pw) + [0.0], self.dt, g)
+        self._bounds = _bounds(self.dt, g)
+        pv, _, _ = _project(list(pv) + [0.0], self.dt, self._bounds)
+        pw, _, _ = _project(list(pw) + [0.0], self.dt, self._bounds)
         self._v = _Channel(pv[:n], g.p0, g.forgetting, g.p_max, n)
         self._w = _Channel(pw[:n], g.p0, g.forgetting, g.p_max, n)
         self._offset = (0.0, 0.0)
@@ -385,7 +412,6 @@ class RlsEstimator:
         self._theta_t = tuple(self.theta0.as_array().tolist())
         self._x_prev = None
         self._u_hist = deque(maxlen=int(g.delay_steps) + 1)
-        self._alpha_bounds = (math.exp(-self.dt / g.tau_min), math.exp(-self.dt / g.tau_max))
         self.n_updates = 0
         #: prior one-step prediction errors of the last sample, (v, w) [m/s, rad/s]
         self.prediction_error = (0.0, 0.0)
@@ -415,8 +441,7 @@ class RlsEstimator:
         for ch in (self._v, self._w):
             ch.lam = gains.forgetting
             ch.p_max = gains.p_max
-        self._alpha_bounds = (math.exp(-self.dt / gains.tau_min),
-                              math.exp(-self.dt / gains.tau_max))
+        self._bounds = _bounds(self.dt, gains)
 
     @property
     def theta(self):
@@ -491,40 +516,49 @@ class RlsEstimator:
         if not (abs(u0n) < _HUGE and abs(u1n) < _HUGE and abs(xv) < _HUGE and abs(xw) < _HUGE):
             self.interrupt()  # neither this sample nor the next regression over it
             return False
-        self._u_hist.append((u0n, u1n))
+        hist = self._u_hist
+        hist.append((u0n, u1n))
         x_prev, self._x_prev = self._x_prev, (xv, xw)
-        if x_prev is None or len(self._u_hist) < self._u_hist.maxlen:
+        if x_prev is None or len(hist) < hist.maxlen:
             return False
-        u = self._u_hist[0]
+        u0, u1 = hist[0]
         v0, w0 = x_prev
         g = self.gains
         used = False
         dz_v, dz_w = g.error_dead_zone
-        phi_v = (v0, u[0], w0 * w0, 1.0)
-        phi_w = (w0, u[1], -v0 * w0, 1.0)
-        pv, pw = self._v.p, self._w.p
-        if self._v.n == 3:
-            ev = xv - (pv[0] * v0 + pv[1] * u[0] + pv[2] * phi_v[2])
-            ew = xw - (pw[0] * w0 + pw[1] * u[1] + pw[2] * phi_w[2])
+        ch_v, ch_w = self._v, self._w
+        pv, pw = ch_v.p, ch_w.p
+        f2v = w0 * w0
+        f2w = -v0 * w0
+        three = ch_v.n == 3
+        if three:
+            ev = xv - (pv[0] * v0 + pv[1] * u0 + pv[2] * f2v)
+            ew = xw - (pw[0] * w0 + pw[1] * u1 + pw[2] * f2w)
         else:
-            ev = xv - self._v.predict(phi_v)
-            ew = xw - self._w.predict(phi_w)
+            ev = xv - ch_v.predict((v0, u0, f2v, 1.0))
+            ew = xw - ch_w.predict((w0, u1, f2w, 1.0))
         self.prediction_error = (ev, ew)
         mr2 = g.min_regressor * g.min_regressor
-        if u[0] * u[0] + v0 * v0 > mr2 and (dz_v <= 0.0 or abs(ev) > dz_v):
-            self._v.update(phi_v, xv)
+        if u0 * u0 + v0 * v0 > mr2 and (dz_v <= 0.0 or abs(ev) > dz_v):
+            if three:
+                ch_v._update3(v0, u0, f2v, xv)
+            else:
+                ch_v.update((v0, u0, f2v, 1.0), xv)
             used = True
-        if u[1] * u[1] + w0 * w0 > mr2 and (dz_w <= 0.0 or abs(ew) > dz_w):
-            self._w.update(phi_w, xw)
+        if u1 * u1 + w0 * w0 > mr2 and (dz_w <= 0.0 or abs(ew) > dz_w):
+            if three:
+                ch_w._update3(w0, u1, f2w, xw)
+            else:
+                ch_w.update((w0, u1, f2w, 1.0), xw)
             used = True
         if used:
             self.n_updates += 1
-            n = self._v.n
-            raw_v, raw_w = self._v.p, self._w.p
-            pv, (t1, t3, t4), dv = _project(raw_v + [0.0], self.dt, g, self._alpha_bounds)
-            pw, (t2, t5, t6), dw = _project(raw_w + [0.0], self.dt, g, self._alpha_bounds)
+            raw_v, raw_w = ch_v.p, ch_w.p
+            bounds = self._bounds
+            pv, (t1, t3, t4), dv = _project(raw_v, self.dt, bounds)
+            pw, (t2, t5, t6), dw = _project(raw_w, self.dt, bounds)
             self._raw = (raw_v, pv, raw_w, pw)  # for at_bounds, computed when asked
-            self._v.p, self._w.p = pv[:n], pw[:n]
+            ch_v.p, ch_w.p = pv[:], pw[:]
             self._theta_t = (t1, t2, t3, t4, t5, t6)
             self._theta = None
             self._offset = (dv, dw)

@@ -666,7 +666,13 @@ class WheelBase(KobukiBase):
             if not isinstance(e, _EVENT_TYPES):
                 raise ValueError(f'unknown plant event {e!r}')
         self.events = tuple(events)
+        # what conditions_at walks: the changes in time order, the contact events as given
+        self._changes = tuple(sorted(
+            (e for e in self.events if isinstance(e, (PlantChange, BatteryRamp))),
+            key=lambda e: e.t if isinstance(e, PlantChange) else e.t0))
+        self._contacts = tuple(e for e in self.events if isinstance(e, (Obstacle, Lift)))
         self._cache = {}
+        self._steps = {}   # the PID update's constants per packet period (see _step_constants)
         super().__init__(theta=None,
                          limits=limits if limits is not None else KobukiLimits(),
                          effects=effects if effects is not None else BaseEffects.kobuki(),
@@ -716,9 +722,7 @@ class WheelBase(KobukiBase):
         p = self.plant
         payload, flr, volt = p.payload, p.floor, p.battery_voltage
         contact = 'floor'
-        changes = sorted((e for e in self.events if isinstance(e, (PlantChange, BatteryRamp))),
-                         key=lambda e: e.t if isinstance(e, PlantChange) else e.t0)
-        for e in changes:
+        for e in self._changes:
             if isinstance(e, PlantChange):
                 if e.t > t:
                     break
@@ -730,8 +734,8 @@ class WheelBase(KobukiBase):
                     break
                 frac = min(1.0, (t - e.t0) / (e.t1 - e.t0))
                 volt = volt + frac * (e.v1 - volt)
-        for e in self.events:
-            if isinstance(e, (Obstacle, Lift)) and e.t0 <= t < e.t1:
+        for e in self._contacts:
+            if e.t0 <= t < e.t1:
                 contact = 'blocked' if isinstance(e, Obstacle) else 'lifted'
         return payload, flr, volt, contact
 
@@ -742,39 +746,49 @@ class WheelBase(KobukiBase):
             cfg = self._cache[key] = _Config(self.plant, payload, flr)
         return cfg
 
+    def _step_constants(self, dt):
+        """Return the PID updates per packet and their constants for a packet period ``dt``."""
+        c = self._steps.get(dt)
+        if c is None:
+            p = self.plant
+            pid = p.pid
+            n = max(1, int(round(dt * pid.rate)))
+            h = dt / n
+            a_f = math.exp(-h / pid.speed_filter) if pid.speed_filter > 0.0 else 0.0
+            c = self._steps[dt] = (n, h, h / p.substeps, 0.5 * p.geometry.wheel_separation,
+                                   p.geometry.metres_per_tick, a_f, 1.0 - a_f, pid.kp, pid.ki,
+                                   pid.kd, range(p.substeps))
+        return c
+
     def _advance(self, t, u, dt):
-        p = self.plant
-        pid = p.pid
-        n = max(1, int(round(dt * pid.rate)))
-        h = dt / n
-        hm = h / p.substeps
-        hb = 0.5 * p.geometry.wheel_separation
+        n, h, hm, hb, mpt, a_f, b_f, kp, ki, kd, substeps = self._step_constants(dt)
         refs = (u[0] + hb * u[1], u[0] - hb * u[1])
-        mpt = p.geometry.metres_per_tick
-        a_f = math.exp(-h / pid.speed_filter) if pid.speed_filter > 0.0 else 0.0
-        kp, ki, kd = pid.kp, pid.ki, pid.kd
+        s, pid_ticks, speed = self.s, self._pid_ticks, self._speed
+        e_prev, integ_s = self._e_prev, self._integ
+        floor_ = math.floor
         for k in range(n):
             payload, flr, volt, contact = self.conditions_at(t + k * h)
             cfg = self._config(payload, flr)
             duties = []
             for i in (0, 1):
-                ticks = math.floor(self.s[5 + i] / mpt)
-                raw = (ticks - self._pid_ticks[i]) * mpt / h
-                self._pid_ticks[i] = ticks
-                self._speed[i] = a_f * self._speed[i] + (1.0 - a_f) * raw
-                e = refs[i] - self._speed[i]
-                de = (e - self._e_prev[i]) / h
-                self._e_prev[i] = e
-                integ = self._integ[i] + e * h
+                ticks = floor_(s[5 + i] / mpt)
+                raw = (ticks - pid_ticks[i]) * mpt / h
+                pid_ticks[i] = ticks
+                sp = speed[i] = a_f * speed[i] + b_f * raw
+                e = refs[i] - sp
+                de = (e - e_prev[i]) / h
+                e_prev[i] = e
+                integ = integ_s[i] + e * h
                 d = kp * e + ki * integ + kd * de
                 if abs(d) > 1.0 and d * e > 0.0:
                     # anti-windup: no integration while it would push the duty further out
-                    integ = self._integ[i]
+                    integ = integ_s[i]
                     d = kp * e + ki * integ + kd * de
-                self._integ[i] = integ
-                duties.append(min(1.0, max(-1.0, d)))
+                integ_s[i] = integ
+                d = d if d > -1.0 else -1.0   # min(1, max(-1, d)), nan included
+                duties.append(d if d < 1.0 else 1.0)
             self.duty = tuple(duties)
-            for _ in range(p.substeps):
+            for _ in substeps:
                 self._mechanics(cfg, duties, volt, contact, hm, hb)
 
     def _mechanics(self, cfg, duties, volt, contact, h, hb):
