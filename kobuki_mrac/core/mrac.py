@@ -51,6 +51,7 @@ adaptation: a non-adaptive model-following controller), ``kinematic`` (``u_ref =
 from collections import deque
 from dataclasses import dataclass, fields
 import math
+import operator
 from typing import NamedTuple
 
 import numpy as np
@@ -230,6 +231,14 @@ def lyapunov_p(a_m, q):
     """
     a = np.asarray(a_m, dtype=float)
     return np.diag(np.asarray(q, dtype=float) / (2.0 * a))
+
+
+def _saturated_within(hist, lag):
+    """Tell whether a command of the last ``lag`` steps of ``hist`` was saturated."""
+    for i in range(1, lag + 1):
+        if hist[-i][3]:
+            return True
+    return False
 
 
 class CompensatorOutput(NamedTuple):
@@ -490,7 +499,8 @@ class MracCompensator:
         g = self.gains
         v, w = float(x[0]), float(x[1])
         vc, wc = float(u_c[0]), float(u_c[1])
-        if not all(math.isfinite(z) for z in (v, w, vc, wc)):
+        isfinite = math.isfinite
+        if not (isfinite(v) and isfinite(w) and isfinite(vc) and isfinite(wc)):
             raise ValueError('non-finite input to the compensator')
         adapt = self.mode == 'mrac' and not self._frozen
         if adapt and self._last is not None:
@@ -506,11 +516,12 @@ class MracCompensator:
         e1, e2 = v - vm, w - wm
         adapting = False
         d = self.delta
-        lag = 1 + getattr(self.rls, 'delay', self.rls.gains.delay_steps)
-        old = self._hist[-lag] if len(self._hist) >= lag else None
+        rls = self.rls
+        lag = 1 + getattr(rls, 'delay', rls.gains.delay_steps)
+        hist = self._hist
+        old = hist[-lag] if len(hist) >= lag else None
         if adapt and direct and old is not None and max(abs(e1), abs(e2)) > g.dead_zone \
-                and not (g.freeze_on_saturation and any(self._hist[-i][3]
-                                                        for i in range(1, lag + 1))):
+                and not (g.freeze_on_saturation and _saturated_within(hist, lag)):
             (pv, pw), (pvc, pwc) = old[0], old[1]
             b1 = 1.0 / rls_t[0]
             b2 = 1.0 / rls_t[1]
@@ -523,11 +534,15 @@ class MracCompensator:
             step = self.dt / norm
             ls = 1.0 - self.dt * g.sigma
             gam = g.gamma
-            new = [ls * d[i] - step * gam[i] * grad[i] for i in range(8)]
-            if all(math.isfinite(di) for di in new):  # an overflow must not poison delta
+            new = [ls * di - step * gi * ri for di, gi, ri in zip(d, gam, grad)]
+            if all(map(isfinite, new)):  # an overflow must not poison delta
                 dm = g.delta_max
                 for i in range(8):
-                    d[i] = min(max(new[i], -dm[i]), dm[i])
+                    # min(max(new, -dm), dm)
+                    di, hi = new[i], dm[i]
+                    if -hi > di:
+                        di = -hi
+                    d[i] = hi if hi < di else di
                 adapting = True
         p1, p2 = self._phi
         g1, g2 = self._g
@@ -542,8 +557,9 @@ class MracCompensator:
             u1, u2 = vc, wc
         else:
             if direct:
-                theta_c = tuple(a + b for a, b in zip(theta_c, d))
-            m1, m2, m3, m4, l1, l2, l3, l4 = theta_c
+                m1, m2, m3, m4, l1, l2, l3, l4 = map(operator.add, theta_c, d)
+            else:
+                m1, m2, m3, m4, l1, l2, l3, l4 = theta_c
             # no positive velocity feedback (projection onto l1, l4 >= 0, m - l kept: the DC
             # gain): a plant estimated faster than the reference model would otherwise be
             # slowed down to it by positive feedback, which a delay turns into chatter
@@ -568,7 +584,7 @@ class MracCompensator:
                 if wc == 0.0:
                     u2 = 0.0
                     self._handoff_lp[1] = 0.0
-        if not (math.isfinite(u1) and math.isfinite(u2)):
+        if not (isfinite(u1) and isfinite(u2)):
             u1, u2 = 0.0, 0.0
         lim = self.limits
         if lim.a_max is not None or lim.a_min is not None or lim.alpha_max is not None \
