@@ -465,8 +465,8 @@ class RlsEstimator:
         if self._raw is None:
             return (False, False, False), (False, False, False)
         raw_v, pv, raw_w, pw = self._raw
-        return (tuple(_moved(raw_v[i], pv[i]) for i in range(3)),
-                tuple(_moved(raw_w[i], pw[i]) for i in range(3)))
+        return ((_moved(raw_v[0], pv[0]), _moved(raw_v[1], pv[1]), _moved(raw_v[2], pv[2])),
+                (_moved(raw_w[0], pw[0]), _moved(raw_w[1], pw[1]), _moved(raw_w[2], pw[2])))
 
     @property
     def theta_tuple(self):
@@ -510,12 +510,14 @@ class RlsEstimator:
             True when the sample was used.
 
         """
-        u0n, u1n = float(u_applied[0]), float(u_applied[1])
-        xv, xw = float(x[0]), float(x[1])
-        # also catches nan
-        if not (abs(u0n) < _HUGE and abs(u1n) < _HUGE and abs(xv) < _HUGE and abs(xw) < _HUGE):
+        sample = _checked(x, u_applied)
+        if sample is None:
             self.interrupt()  # neither this sample nor the next regression over it
             return False
+        return self._take(*sample)
+
+    def _take(self, xv, xw, u0n, u1n):
+        """Take a sample :func:`_checked` passed (see :meth:`update`)."""
         hist = self._u_hist
         hist.append((u0n, u1n))
         x_prev, self._x_prev = self._x_prev, (xv, xw)
@@ -563,6 +565,16 @@ class RlsEstimator:
             self._theta = None
             self._offset = (dv, dw)
         return used
+
+
+def _checked(x, u):
+    """Return ``(x_v, x_w, u_v, u_w)`` as floats, or None when one is not finite or huge."""
+    u0, u1 = float(u[0]), float(u[1])
+    xv, xw = float(x[0]), float(x[1])
+    # also catches nan
+    if abs(u0) < _HUGE and abs(u1) < _HUGE and abs(xv) < _HUGE and abs(xw) < _HUGE:
+        return xv, xw, u0, u1
+    return None
 
 
 def _moved(a, b):
@@ -643,12 +655,16 @@ class DelaySearch:
             True when the estimator in use took the sample.
 
         """
+        sample = _checked(x, u_applied)
+        if sample is None:
+            self.interrupt()  # as each candidate's update does
+            return False
         used = False
         a = self._alpha
         score = self._score
         active = self._active
         for d, e in enumerate(self._ests):
-            if e.update(t, x, u_applied):
+            if e._take(*sample):
                 ev, ew = e.prediction_error
                 ew *= 0.115
                 score[d] += a * (ev * ev + ew * ew - score[d])
@@ -677,6 +693,11 @@ class DelaySearch:
     def offset(self):
         """Return the input offsets of the estimator in use."""
         return self._ests[self._active].offset
+
+    @property
+    def at_bounds(self):
+        """Return what the projection of the estimator in use enforced (the supervisor's)."""
+        return self._ests[self._active].at_bounds
 
     def __getattr__(self, name):
         # everything else (theta, excitation, at_bounds, n_updates, theta0) from the estimator

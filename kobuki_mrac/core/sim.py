@@ -323,19 +323,25 @@ def simulate(scenario, config=None, supervisor=None):
                                sc.limits, dt)
     step = ControlStep(kin, comp, supervisor)
     step.reset((s0[3], s0[4]), s0[:3])
-    rows = []
+    rows = []   # the rows one after the other, in the order of TRACE_COLUMNS
+    put = rows.extend
+    ncol = len(TRACE_COLUMNS)
+    drive, sample = step.drive, traj.sample
     for k in range(n):
         t = k * dt
-        ref = traj.sample(t)
-        m, ko, out = step.drive(base, t, ref)
+        ref = sample(t)
+        m, ko, out = drive(base, t, ref)
         gt = base.ground_truth
-        rows.append((t, gt[1], gt[2], gt[3], gt[4], gt[5], ref.x, ref.y, ref.yaw, ref.v,
-                     ref.w, ko.v_c, ko.w_c, out.v_m, out.w_m, out.v_cmd, out.w_cmd)
-                    + tuple(out.theta_hat) + tuple(out.theta_c)
-                    + (ko.e1, ko.e2, ko.e3, m[1], m[2], m[3], m[4], m[5],
-                       float(out.saturated), float(out.adapting)))
+        put((t, gt[1], gt[2], gt[3], gt[4], gt[5], ref.x, ref.y, ref.yaw, ref.v, ref.w,
+             ko.v_c, ko.w_c, out.v_m, out.w_m, out.v_cmd, out.w_cmd))
+        put(out.theta_hat)
+        put(out.theta_c)
+        put((ko.e1, ko.e2, ko.e3, m[1], m[2], m[3], m[4], m[5], float(out.saturated),
+             float(out.adapting)))
+        if len(rows) != (k + 1) * ncol:
+            raise ValueError(f'a trace row of {len(rows) - k * ncol} values, {ncol} columns')
         base.step(dt)
-    rows = np.array(rows, dtype=float).reshape(n, len(TRACE_COLUMNS))
+    rows = np.array(rows, dtype=float).reshape(n, ncol)
     plant = 'perfect' if cfg.perfect_plant else (cfg.plant or sc.plant)
     meta = {'scenario': sc.name, 'controller': cfg.controller, 'kinematic': cfg.kinematic,
             'seed': cfg.seed, 'dt': dt, 'duration': duration,
