@@ -562,6 +562,10 @@ _EVENT_TYPES = (PlantChange, BatteryRamp, Obstacle, Lift)
 class _Config:
     """The mechanics in force for one payload and floor (constants of the substep)."""
 
+    __slots__ = ('k_cur', 'emf', 'r_arm', 'i_max', 'c_emf', 'c_visc', 'f_c', 'f_c_free',
+                 'm_s', 'vs', 'ws', 'm', 'mbx', 'hb', 'mass', 'minv', 'j_rim', 'f_c_slope',
+                 'f_c_free_slope', 'm_s_slope')
+
     def __init__(self, plant, payload, flr):
         mo, gb, bo, geo = plant.motor, plant.gearbox, plant.body, plant.geometry
         r, hb = geo.wheel_radius, 0.5 * geo.wheel_separation
@@ -593,6 +597,10 @@ class _Config:
         self.mass = mass
         self.minv = ((mass[1][1] / det, -mass[0][1] / det), (-mass[1][0] / det, mass[0][0] / det))
         self.j_rim = j / (r * r)   # a free wheel's rim "mass" (robot lifted)
+        # the friction slopes' factors at zero speed (of (1 - tanh^2) in _wheel_force, _mechanics)
+        self.f_c_slope = self.f_c / self.vs
+        self.f_c_free_slope = self.f_c_free / self.vs
+        self.m_s_slope = self.m_s / self.ws
 
 
 def _phi_functions(a, h):
@@ -817,7 +825,8 @@ class WheelBase(KobukiBase):
             cur = []
             for i in (0, 1):
                 vi = self._free[i]
-                f, slope, i_c = self._wheel_force(cfg, duties[i], volt, vi, cfg.f_c_free)
+                f, slope, i_c = self._wheel_force(cfg, duties[i], volt, vi, cfg.f_c_free,
+                                                  cfg.f_c_free_slope)
                 cur.append(i_c)
                 lam = slope / cfg.j_rim
                 a = math.exp(-lam * h)
@@ -832,12 +841,13 @@ class WheelBase(KobukiBase):
             v, w = self._touchdown(cfg)
             self._was_lifted = False
         vr, vl = v + hb * w, v - hb * w
-        fr, sr, ir = self._wheel_force(cfg, duties[0], volt, vr, cfg.f_c)
-        fl, sl, il = self._wheel_force(cfg, duties[1], volt, vl, cfg.f_c)
+        force = self._wheel_force
+        fr, sr, ir = force(cfg, duties[0], volt, vr, cfg.f_c, cfg.f_c_slope)
+        fl, sl, il = force(cfg, duties[1], volt, vl, cfg.f_c, cfg.f_c_slope)
         self.current = (ir, il)
         ts = tanh(w / cfg.ws)
         m_scrub = cfg.m_s * ts
-        s_scrub = cfg.m_s / cfg.ws * (1.0 - ts * ts)
+        s_scrub = cfg.m_s_slope * (1.0 - ts * ts)
         # generalized forces and their slopes in (v, w): D = [[sr + sl, hb (sr - sl)],
         # [hb (sr - sl), hb^2 (sr + sl) + s_scrub]]
         q1 = fr + fl + cfg.mbx * w * w
@@ -866,19 +876,25 @@ class WheelBase(KobukiBase):
         s[6] += h * (vm - hb * wm)
 
     @staticmethod
-    def _wheel_force(cfg, duty, volt, vi, f_c):
-        """Rim force of one wheel, its slope ``-dF/dv`` at ``vi`` and the motor current."""
+    def _wheel_force(cfg, duty, volt, vi, f_c, f_c_slope):
+        """
+        Rim force of one wheel, its slope ``-dF/dv`` at ``vi`` and the motor current.
+
+        ``f_c`` is the wheel's Coulomb force, ``f_c_slope`` its ``f_c / vs`` (of the config).
+        """
         i_lin = (duty * volt - cfg.emf * vi) / cfg.r_arm
         th = math.tanh(vi / cfg.vs)
-        slope = cfg.c_visc + f_c / cfg.vs * (1.0 - th * th)
-        if i_lin > cfg.i_max:
-            i_c = cfg.i_max
-        elif i_lin < -cfg.i_max:
-            i_c = -cfg.i_max
+        c_visc = cfg.c_visc
+        slope = c_visc + f_c_slope * (1.0 - th * th)
+        i_max = cfg.i_max
+        if i_lin > i_max:
+            i_c = i_max
+        elif i_lin < -i_max:
+            i_c = -i_max
         else:
             i_c = i_lin
             slope += cfg.c_emf
-        return cfg.k_cur * i_c - cfg.c_visc * vi - f_c * th, slope, i_c
+        return cfg.k_cur * i_c - c_visc * vi - f_c * th, slope, i_c
 
     def _touchdown(self, cfg):
         # the wheels' momentum is shared with the body (plastic contact)
