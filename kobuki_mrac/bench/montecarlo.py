@@ -93,22 +93,24 @@ def draw_montecarlo_physical(runs, seed=0):
         What was drawn, per run (the scenario is rebuilt from it by the same seed stream).
 
     """
+    return [drawn for _, drawn in _physical_draws(runs, seed)]
+
+
+def _physical_draws(runs, seed):
+    """Return ``(scenario, drawn)`` of each run, from one seed stream (:func:`draw_physical`)."""
     rng = np.random.default_rng(seed)
-    return [draw_physical(rng)[1] for _ in range(int(runs))]
+    return [draw_physical(rng) for _ in range(int(runs))]
 
 
 def _mc_one(job):
     """Run one Monte-Carlo case -> (odometry RMS [m] or inf, error text or None)."""
-    controller, kind, draw, seed, duration = job
+    controller, kind, draw, duration = job
     if kind == 'theta':
         true, est = draw
         sc = dataclasses.replace(get_scenario(MC_SCENARIO), theta_true=Theta.from_array(true),
                                  theta0=Theta.from_array(est), plant='theta')
     else:
-        rng = np.random.default_rng(seed)
-        for _ in range(draw):
-            draw_physical(rng)
-        sc = draw_physical(rng)[0]
+        sc = draw   # the scenario drawn by the parent (:func:`_physical_draws`)
     try:
         tr = simulate_controller(sc, controller, duration=duration)
         window = (min(sc.window[0], tr['t'][-1] / 3.0), min(sc.window[1], tr['t'][-1]))
@@ -156,16 +158,21 @@ def run_montecarlo(runs=100, seed=0, workers=None, controllers=MC_CONTROLLERS, d
         draws = draw_montecarlo(runs, seed)
         items = draws
     else:
-        draws = draw_montecarlo_physical(runs, seed)
-        items = list(range(len(draws)))
-    jobs = [(c, kind, d, seed, duration) for c in controllers for d in items]
+        # drawn once here: each job carries its scenario (a worker replaying the seed stream
+        # up to its draw cost 0.6 ms per draw, 50 on average)
+        pairs = _physical_draws(runs, seed)
+        draws = [drawn for _, drawn in pairs]
+        items = [sc for sc, _ in pairs]
+    jobs = [(c, kind, d, duration) for c in controllers for d in items]
     if workers is None:
         workers = min(2, os.cpu_count() or 1)
     t0 = time.perf_counter()
     if workers > 1 and len(jobs) > 1:
         method = 'fork' if 'fork' in multiprocessing.get_all_start_methods() else 'spawn'
         with multiprocessing.get_context(method).Pool(workers) as pool:
-            res = pool.map(_mc_one, jobs, chunksize=max(1, len(jobs) // (8 * workers)))
+            # one job at a time: a run takes about 0.3 s, so the dispatch is negligible,
+            # and no worker waits at the end while the other finishes a chunk
+            res = pool.map(_mc_one, jobs, chunksize=1)
     else:
         res = [_mc_one(j) for j in jobs]
     wall = time.perf_counter() - t0
