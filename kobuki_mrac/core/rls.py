@@ -319,45 +319,42 @@ class _Channel:
         return err
 
     def _update3(self, f0, f1, f2, y):
-        # the same update as the generic loop, unrolled for three parameters (the hot path)
-        (c0, c1, c2) = self.cov
-        q0 = c0[0] * f0 + c0[1] * f1 + c0[2] * f2
-        q1 = c1[0] * f0 + c1[1] * f1 + c1[2] * f2
-        q2 = c2[0] * f0 + c2[1] * f1 + c2[2] * f2
+        # the same update as the generic loop, unrolled for three parameters (the hot path),
+        # on locals: new lists for p, cov and info instead of stores into the old ones
+        (c00, c01, c02), (c10, c11, c12), (c20, c21, c22) = self.cov
+        q0 = c00 * f0 + c01 * f1 + c02 * f2
+        q1 = c10 * f0 + c11 * f1 + c12 * f2
+        q2 = c20 * f0 + c21 * f1 + c22 * f2
         lam = self.lam
         den = lam + f0 * q0 + f1 * q1 + f2 * q2
         k0, k1, k2 = q0 / den, q1 / den, q2 / den
-        p = self.p
-        err = y - (p[0] * f0 + p[1] * f1 + p[2] * f2)
-        p[0] += k0 * err
-        p[1] += k1 * err
-        p[2] += k2 * err
+        p0, p1, p2 = self.p
+        err = y - (p0 * f0 + p1 * f1 + p2 * f2)
+        self.p = [p0 + k0 * err, p1 + k1 * err, p2 + k2 * err]
         il = 1.0 / lam
-        c0[0] = (c0[0] - k0 * q0) * il
-        c0[1] = (c0[1] - k0 * q1) * il
-        c0[2] = (c0[2] - k0 * q2) * il
-        c1[0] = (c1[0] - k1 * q0) * il
-        c1[1] = (c1[1] - k1 * q1) * il
-        c1[2] = (c1[2] - k1 * q2) * il
-        c2[0] = (c2[0] - k2 * q0) * il
-        c2[1] = (c2[1] - k2 * q1) * il
-        c2[2] = (c2[2] - k2 * q2) * il
-        tr = c0[0] + c1[1] + c2[2]
+        c00 = (c00 - k0 * q0) * il
+        c01 = (c01 - k0 * q1) * il
+        c02 = (c02 - k0 * q2) * il
+        c10 = (c10 - k1 * q0) * il
+        c11 = (c11 - k1 * q1) * il
+        c12 = (c12 - k1 * q2) * il
+        c20 = (c20 - k2 * q0) * il
+        c21 = (c21 - k2 * q1) * il
+        c22 = (c22 - k2 * q2) * il
+        tr = c00 + c11 + c22
         if tr > self.p_max:
             sc = self.p_max / tr
-            for ci in (c0, c1, c2):
-                ci[0] *= sc
-                ci[1] *= sc
-                ci[2] *= sc
+            self.cov = [[c00 * sc, c01 * sc, c02 * sc], [c10 * sc, c11 * sc, c12 * sc],
+                        [c20 * sc, c21 * sc, c22 * sc]]
+        else:
+            self.cov = [[c00, c01, c02], [c10, c11, c12], [c20, c21, c22]]
         om = 1.0 - lam if lam < 1.0 else 1e-3
-        i0, i1, i2 = self.info
-        i0[0] = lam * i0[0] + om * f0 * f0
-        i0[1] = lam * i0[1] + om * f0 * f1
-        i0[2] = lam * i0[2] + om * f0 * f2
-        i1[1] = lam * i1[1] + om * f1 * f1
-        i1[2] = lam * i1[2] + om * f1 * f2
-        i2[2] = lam * i2[2] + om * f2 * f2
-        i1[0], i2[0], i2[1] = i0[1], i0[2], i1[2]
+        (i00, i01, i02), (_, i11, i12), (_, _, i22) = self.info
+        i01 = lam * i01 + om * f0 * f1
+        i02 = lam * i02 + om * f0 * f2
+        i12 = lam * i12 + om * f1 * f2
+        self.info = [[lam * i00 + om * f0 * f0, i01, i02], [i01, lam * i11 + om * f1 * f1, i12],
+                     [i02, i12, lam * i22 + om * f2 * f2]]
         return err
 
     def excitation(self):
