@@ -669,7 +669,10 @@ class DelaySearch:
                     used = True
         if used:
             self._n += 1
-            best = min(range(len(score)), key=score.__getitem__)
+            best = 0   # the first of the smallest, as min(range(n), key=score.__getitem__)
+            for d in range(1, len(score)):
+                if score[d] < score[best]:
+                    best = d
             if self._n > 1.0 / a and score[best] < (1.0 - self._hyst) * score[active]:
                 self._active = best
         return used
