@@ -399,7 +399,7 @@ class RlsEstimator:
         g = self.gains
         pv, pw = theta_to_arx(self.theta0, self.dt)
         n = 4 if g.offset_max > 0.0 else 3
-        self._bounds = _bounds(self.dt, g)
+        self._use_settings(g)
         pv, _, _ = _project(list(pv) + [0.0], self.dt, self._bounds)
         pw, _, _ = _project(list(pw) + [0.0], self.dt, self._bounds)
         self._v = _Channel(pv[:n], g.p0, g.forgetting, g.p_max, n)
@@ -413,6 +413,12 @@ class RlsEstimator:
         #: prior one-step prediction errors of the last sample, (v, w) [m/s, rad/s]
         self.prediction_error = (0.0, 0.0)
         self._raw = None
+
+    def _use_settings(self, g):
+        """Keep what every sample reads of the settings: bounds, dead zone, regressor floor."""
+        self._bounds = _bounds(self.dt, g)
+        self._dz = g.error_dead_zone
+        self._mr2 = g.min_regressor * g.min_regressor
 
     def interrupt(self):
         """Forget the previous sample and the command history (the data stream was cut)."""
@@ -438,7 +444,7 @@ class RlsEstimator:
         for ch in (self._v, self._w):
             ch.lam = gains.forgetting
             ch.p_max = gains.p_max
-        self._bounds = _bounds(self.dt, gains)
+        self._use_settings(gains)
 
     @property
     def theta(self):
@@ -522,9 +528,8 @@ class RlsEstimator:
             return False
         u0, u1 = hist[0]
         v0, w0 = x_prev
-        g = self.gains
         used = False
-        dz_v, dz_w = g.error_dead_zone
+        dz_v, dz_w = self._dz
         ch_v, ch_w = self._v, self._w
         pv, pw = ch_v.p, ch_w.p
         f2v = w0 * w0
@@ -537,7 +542,7 @@ class RlsEstimator:
             ev = xv - ch_v.predict((v0, u0, f2v, 1.0))
             ew = xw - ch_w.predict((w0, u1, f2w, 1.0))
         self.prediction_error = (ev, ew)
-        mr2 = g.min_regressor * g.min_regressor
+        mr2 = self._mr2
         if u0 * u0 + v0 * v0 > mr2 and (dz_v <= 0.0 or abs(ev) > dz_v):
             if three:
                 ch_v._update3(v0, u0, f2v, xv)
