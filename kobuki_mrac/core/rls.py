@@ -205,7 +205,7 @@ def theta_to_arx(theta, dt):
 
 
 def _bounds(dt, g):
-    """Return what :func:`_project` needs of the settings: the bounds of alpha, 1/gain, c, d."""
+    """Return the projection's bounds: alpha, inverse gain, coupling, offset (per settings)."""
     return (math.exp(-dt / g.tau_min), math.exp(-dt / g.tau_max), 1.0 / g.gain_max,
             1.0 / g.gain_min, g.coupling_max, g.offset_max)
 
@@ -214,17 +214,36 @@ def _project(p, dt, bounds):
     """
     Project ``(alpha, beta, gamma[, delta])`` onto the bounds; return it and theta, offset.
 
-    ``bounds`` from :func:`_bounds`; a missing ``delta`` is 0.
+    ``bounds`` from :func:`_bounds`. Without ``delta`` (three parameters) the offset is 0.
+    The clamps are written out: ``if lo > x: x = lo`` is ``max(x, lo)`` and
+    ``if hi < x: x = hi`` is ``min(x, hi)``, nan and signed zeros included.
     """
-    a_lo, a_hi, inv_lo, inv_hi, c_max, d_max = bounds
-    a = min(max(p[0], a_lo), a_hi)
-    inv_gain = (1.0 - a) / p[1] if p[1] > 0.0 else inv_hi
-    inv_gain = min(max(inv_gain, inv_lo), inv_hi)
+    a_lo, a_hi, ig_lo, ig_hi, c_max, d_max = bounds
+    a = p[0]
+    if a_lo > a:
+        a = a_lo
+    if a_hi < a:
+        a = a_hi
+    inv_gain = (1.0 - a) / p[1] if p[1] > 0.0 else ig_hi
+    if ig_lo > inv_gain:
+        inv_gain = ig_lo
+    if ig_hi < inv_gain:
+        inv_gain = ig_hi
     b = (1.0 - a) / inv_gain
-    c = min(max(p[2] / b, -c_max), c_max)
-    d = min(max((p[3] if len(p) > 3 else 0.0) / b, -d_max), d_max)
+    c = p[2] / b
+    if -c_max > c:
+        c = -c_max
+    if c_max < c:
+        c = c_max
     tc = -dt / math.log(a)
-    # (alpha, beta, gamma, delta), (time-constant parameter, coupling, inverse gain), offset
+    # (alpha, beta, gamma[, delta]), (time-constant parameter, coupling, inverse gain), offset
+    if len(p) == 3:
+        return [a, b, c * b], (tc * inv_gain, c, inv_gain), 0.0
+    d = p[3] / b
+    if -d_max > d:
+        d = -d_max
+    if d_max < d:
+        d = d_max
     return [a, b, c * b, d * b], (tc * inv_gain, c, inv_gain), d
 
 
@@ -270,7 +289,7 @@ class _Channel:
 
     def update(self, phi, y):
         if self.n == 3:
-            return self._update3(phi, y)
+            return self._update3(phi[0], phi[1], phi[2], y)
         n = self.n
         rn = range(n)
         c = self.cov
@@ -299,21 +318,19 @@ class _Channel:
                 info[i][j] = self.lam * info[i][j] + one_m * phi[i] * phi[j]
         return err
 
-    def _update3(self, phi, y):
-        # the same update as the generic loop, unrolled for three parameters (the hot path)
+    def _update3(self, f0, f1, f2, y):
+        # the same update as the generic loop, unrolled for three parameters (the hot path),
+        # on locals: new lists for p, cov and info instead of stores into the old ones
         (c00, c01, c02), (c10, c11, c12), (c20, c21, c22) = self.cov
-        f0, f1, f2 = phi[0], phi[1], phi[2]
         q0 = c00 * f0 + c01 * f1 + c02 * f2
         q1 = c10 * f0 + c11 * f1 + c12 * f2
         q2 = c20 * f0 + c21 * f1 + c22 * f2
         lam = self.lam
         den = lam + f0 * q0 + f1 * q1 + f2 * q2
         k0, k1, k2 = q0 / den, q1 / den, q2 / den
-        p0, p1, p2 = p = self.p
+        p0, p1, p2 = self.p
         err = y - (p0 * f0 + p1 * f1 + p2 * f2)
-        p[0] = p0 + k0 * err
-        p[1] = p1 + k1 * err
-        p[2] = p2 + k2 * err
+        self.p = [p0 + k0 * err, p1 + k1 * err, p2 + k2 * err]
         il = 1.0 / lam
         c00 = (c00 - k0 * q0) * il
         c01 = (c01 - k0 * q1) * il
@@ -327,23 +344,16 @@ class _Channel:
         tr = c00 + c11 + c22
         if tr > self.p_max:
             sc = self.p_max / tr
-            c00 *= sc
-            c01 *= sc
-            c02 *= sc
-            c10 *= sc
-            c11 *= sc
-            c12 *= sc
-            c20 *= sc
-            c21 *= sc
-            c22 *= sc
-        self.cov = [[c00, c01, c02], [c10, c11, c12], [c20, c21, c22]]
+            self.cov = [[c00 * sc, c01 * sc, c02 * sc], [c10 * sc, c11 * sc, c12 * sc],
+                        [c20 * sc, c21 * sc, c22 * sc]]
+        else:
+            self.cov = [[c00, c01, c02], [c10, c11, c12], [c20, c21, c22]]
         om = 1.0 - lam if lam < 1.0 else 1e-3
         (i00, i01, i02), (_, i11, i12), (_, _, i22) = self.info
         i01 = lam * i01 + om * f0 * f1
         i02 = lam * i02 + om * f0 * f2
         i12 = lam * i12 + om * f1 * f2
-        self.info = [[lam * i00 + om * f0 * f0, i01, i02],
-                     [i01, lam * i11 + om * f1 * f1, i12],
+        self.info = [[lam * i00 + om * f0 * f0, i01, i02], [i01, lam * i11 + om * f1 * f1, i12],
                      [i02, i12, lam * i22 + om * f2 * f2]]
         return err
 
@@ -389,10 +399,9 @@ class RlsEstimator:
         g = self.gains
         pv, pw = theta_to_arx(self.theta0, self.dt)
         n = 4 if g.offset_max > 0.0 else 3
-        self._bounds = _bounds(self.dt, g)
-        self._select = (g.min_regressor * g.min_regressor,) + g.error_dead_zone
-        pv, _, _ = _project(pv, self.dt, self._bounds)
-        pw, _, _ = _project(pw, self.dt, self._bounds)
+        self._use_settings(g)
+        pv, _, _ = _project(list(pv) + [0.0], self.dt, self._bounds)
+        pw, _, _ = _project(list(pw) + [0.0], self.dt, self._bounds)
         self._v = _Channel(pv[:n], g.p0, g.forgetting, g.p_max, n)
         self._w = _Channel(pw[:n], g.p0, g.forgetting, g.p_max, n)
         self._offset = (0.0, 0.0)
@@ -404,6 +413,12 @@ class RlsEstimator:
         #: prior one-step prediction errors of the last sample, (v, w) [m/s, rad/s]
         self.prediction_error = (0.0, 0.0)
         self._raw = None
+
+    def _use_settings(self, g):
+        """Keep what every sample reads of the settings: bounds, dead zone, regressor floor."""
+        self._bounds = _bounds(self.dt, g)
+        self._dz = g.error_dead_zone
+        self._mr2 = g.min_regressor * g.min_regressor
 
     def interrupt(self):
         """Forget the previous sample and the command history (the data stream was cut)."""
@@ -429,8 +444,7 @@ class RlsEstimator:
         for ch in (self._v, self._w):
             ch.lam = gains.forgetting
             ch.p_max = gains.p_max
-        self._bounds = _bounds(self.dt, gains)
-        self._select = (gains.min_regressor * gains.min_regressor,) + gains.error_dead_zone
+        self._use_settings(gains)
 
     @property
     def theta(self):
@@ -454,8 +468,8 @@ class RlsEstimator:
         if self._raw is None:
             return (False, False, False), (False, False, False)
         raw_v, pv, raw_w, pw = self._raw
-        return (tuple(_moved(raw_v[i], pv[i]) for i in range(3)),
-                tuple(_moved(raw_w[i], pw[i]) for i in range(3)))
+        return ((_moved(raw_v[0], pv[0]), _moved(raw_v[1], pv[1]), _moved(raw_v[2], pv[2])),
+                (_moved(raw_w[0], pw[0]), _moved(raw_w[1], pw[1]), _moved(raw_w[2], pw[2])))
 
     @property
     def theta_tuple(self):
@@ -499,12 +513,14 @@ class RlsEstimator:
             True when the sample was used.
 
         """
-        u0n, u1n = float(u_applied[0]), float(u_applied[1])
-        xv, xw = float(x[0]), float(x[1])
-        # also catches nan
-        if not (abs(u0n) < _HUGE and abs(u1n) < _HUGE and abs(xv) < _HUGE and abs(xw) < _HUGE):
+        sample = _checked(x, u_applied)
+        if sample is None:
             self.interrupt()  # neither this sample nor the next regression over it
             return False
+        return self._take(*sample)
+
+    def _take(self, xv, xw, u0n, u1n):
+        """Take a sample :func:`_checked` passed (see :meth:`update`)."""
         hist = self._u_hist
         hist.append((u0n, u1n))
         x_prev, self._x_prev = self._x_prev, (xv, xw)
@@ -512,37 +528,55 @@ class RlsEstimator:
             return False
         u0, u1 = hist[0]
         v0, w0 = x_prev
-        ch_v, ch_w = self._v, self._w
         used = False
-        mr2, dz_v, dz_w = self._select
-        phi_v = (v0, u0, w0 * w0, 1.0)
-        phi_w = (w0, u1, -v0 * w0, 1.0)
+        dz_v, dz_w = self._dz
+        ch_v, ch_w = self._v, self._w
         pv, pw = ch_v.p, ch_w.p
-        if ch_v.n == 3:
-            ev = xv - (pv[0] * v0 + pv[1] * u0 + pv[2] * phi_v[2])
-            ew = xw - (pw[0] * w0 + pw[1] * u1 + pw[2] * phi_w[2])
+        f2v = w0 * w0
+        f2w = -v0 * w0
+        three = ch_v.n == 3
+        if three:
+            ev = xv - (pv[0] * v0 + pv[1] * u0 + pv[2] * f2v)
+            ew = xw - (pw[0] * w0 + pw[1] * u1 + pw[2] * f2w)
         else:
-            ev = xv - ch_v.predict(phi_v)
-            ew = xw - ch_w.predict(phi_w)
+            ev = xv - ch_v.predict((v0, u0, f2v, 1.0))
+            ew = xw - ch_w.predict((w0, u1, f2w, 1.0))
         self.prediction_error = (ev, ew)
+        mr2 = self._mr2
         if u0 * u0 + v0 * v0 > mr2 and (dz_v <= 0.0 or abs(ev) > dz_v):
-            ch_v.update(phi_v, xv)
+            if three:
+                ch_v._update3(v0, u0, f2v, xv)
+            else:
+                ch_v.update((v0, u0, f2v, 1.0), xv)
             used = True
         if u1 * u1 + w0 * w0 > mr2 and (dz_w <= 0.0 or abs(ew) > dz_w):
-            ch_w.update(phi_w, xw)
+            if three:
+                ch_w._update3(w0, u1, f2w, xw)
+            else:
+                ch_w.update((w0, u1, f2w, 1.0), xw)
             used = True
         if used:
             self.n_updates += 1
-            n = ch_v.n
             raw_v, raw_w = ch_v.p, ch_w.p
-            pv, (t1, t3, t4), dv = _project(raw_v, self.dt, self._bounds)
-            pw, (t2, t5, t6), dw = _project(raw_w, self.dt, self._bounds)
+            bounds = self._bounds
+            pv, (t1, t3, t4), dv = _project(raw_v, self.dt, bounds)
+            pw, (t2, t5, t6), dw = _project(raw_w, self.dt, bounds)
             self._raw = (raw_v, pv, raw_w, pw)  # for at_bounds, computed when asked
-            ch_v.p, ch_w.p = pv[:n], pw[:n]
+            ch_v.p, ch_w.p = pv[:], pw[:]
             self._theta_t = (t1, t2, t3, t4, t5, t6)
             self._theta = None
             self._offset = (dv, dw)
         return used
+
+
+def _checked(x, u):
+    """Return ``(x_v, x_w, u_v, u_w)`` as floats, or None when one is not finite or huge."""
+    u0, u1 = float(u[0]), float(u[1])
+    xv, xw = float(x[0]), float(x[1])
+    # also catches nan
+    if abs(u0) < _HUGE and abs(u1) < _HUGE and abs(xv) < _HUGE and abs(xw) < _HUGE:
+        return xv, xw, u0, u1
+    return None
 
 
 def _moved(a, b):
@@ -623,12 +657,16 @@ class DelaySearch:
             True when the estimator in use took the sample.
 
         """
+        sample = _checked(x, u_applied)
+        if sample is None:
+            self.interrupt()  # as each candidate's update does
+            return False
         used = False
         a = self._alpha
         score = self._score
         active = self._active
         for d, e in enumerate(self._ests):
-            if e.update(t, x, u_applied):
+            if e._take(*sample):
                 ev, ew = e.prediction_error
                 ew *= 0.115
                 score[d] += a * (ev * ev + ew * ew - score[d])
@@ -636,7 +674,10 @@ class DelaySearch:
                     used = True
         if used:
             self._n += 1
-            best = min(range(len(score)), key=score.__getitem__)
+            best = 0   # the first of the smallest, as min(range(n), key=score.__getitem__)
+            for d in range(1, len(score)):
+                if score[d] < score[best]:
+                    best = d
             if self._n > 1.0 / a and score[best] < (1.0 - self._hyst) * score[active]:
                 self._active = best
         return used
@@ -657,6 +698,11 @@ class DelaySearch:
     def offset(self):
         """Return the input offsets of the estimator in use."""
         return self._ests[self._active].offset
+
+    @property
+    def at_bounds(self):
+        """Return what the projection of the estimator in use enforced (the supervisor's)."""
+        return self._ests[self._active].at_bounds
 
     def __getattr__(self, name):
         # everything else (theta, excitation, at_bounds, n_updates, theta0) from the estimator
