@@ -226,6 +226,57 @@ def test_serialized_odometry_and_commands_read_as_the_messages():
     assert cdr.twist_values_cdr(b'\x00\x00' + data[2:]) is None
 
 
+@pytest.mark.ros
+def test_serialized_vectors_and_arrays_read_as_the_messages():
+    # the trace recorder subscribes raw: the tracking error and the arrays as rclpy's message
+    # gives them, other encodings and short buffers through rclpy
+    import struct
+
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+    from kobuki_mrac.nodes import cdr
+    from kobuki_mrac.nodes import convert as c
+    nan, inf = float('nan'), float('inf')
+    frames = ['map', '', 'x' * 301, 'm\u00e4p']
+    stamps = [(1_797_033_831, 906_454_480), (0, 0), (-1, 5), (2_147_483_647, 4_294_967_295)]
+    vectors = [(0.25, -1.5, 3.0), (nan, inf, -0.0), (-5e-324, 1e300, -inf)]
+    vec, arr = cdr.vector3_stamped_reader(), cdr.array_reader()
+    n_odd = 0
+    for frame in frames:
+        for sec, nanosec in stamps:
+            for xyz in vectors:
+                m = c.vector3_stamped(0, frame, *xyz)
+                m.header.stamp.sec, m.header.stamp.nanosec = sec, nanosec
+                assert repr(vec(serialize_message(m))) == repr(cdr.vector3_stamped_values(m))
+                assert repr(vec(m)) == repr(cdr.vector3_stamped_values(m))  # a direct call
+                n_odd += not frame.isascii()
+    assert vec.deserialized == n_odd > 0
+    labels = ['', 'theta_hat:a,b,c', 'x' * 301, 'th\u00eata']
+    for i, label in enumerate(labels):
+        for values in ([], [1.5], [nan, -inf, 0.1, -0.0, 5e-324], [0.1 * k for k in range(15)]):
+            m = c.labelled_array(label, [f'n{k}' for k in range(len(values))], values)
+            m.layout.data_offset = i
+            for extra in range(i):  # more dimensions, odd lengths (the alignment)
+                m.layout.dim.append(MultiArrayDimension(label='d' * extra, size=extra,
+                                                        stride=7))
+            got = arr(serialize_message(m))
+            assert repr(got) == repr(cdr.array_data(m)) == repr(tuple(values))
+            assert repr(arr(m)) == repr(got)
+    assert arr.deserialized == 0  # the labels are stepped over, never decoded
+    data = serialize_message(Float64MultiArray(data=[1.0, 2.0]))
+    assert cdr.array_data_cdr(data) == (1.0, 2.0)
+    for bad in (b'\x00\x00' + data[2:], data[:-1], data[:8], b''):  # big endian, short
+        assert cdr.array_data_cdr(bad) is None
+    big = b'\x00\x00\x00\x00' + struct.pack('>III4x2d', 0, 0, 2, 1.0, 2.0)  # big endian
+    assert cdr.array_data_cdr(big) is None
+    assert arr(big) == (1.0, 2.0) and arr.deserialized == 1
+    data = serialize_message(c.vector3_stamped(5, 'map', 1.0, 2.0, 3.0))
+    assert cdr.vector3_stamped_values_cdr(data) == (5, 1.0, 2.0, 3.0)
+    for bad in (b'\x00\x07' + data[2:], data[:-1], data[:12], b''):  # XCDR2, short
+        assert cdr.vector3_stamped_values_cdr(bad) is None
+
+
 def test_timeline_pause_resume_is_continuous():
     from kobuki_mrac.app.schedule import Timeline
     period = 20_000_000

@@ -27,21 +27,26 @@ message, so the fields are the same either way (``test_nodes_units`` checks it).
 
 import struct
 
-from geometry_msgs.msg import Twist, TwistStamped
+from geometry_msgs.msg import Twist, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 from rclpy.serialization import deserialize_message
+from std_msgs.msg import Float64MultiArray
 
-from kobuki_mrac.nodes.convert import (odom_fields, odometry_fields, stamped_twist,
+from kobuki_mrac.nodes.convert import (odom_fields, odometry_fields, stamp_to_ns, stamped_twist,
                                        twist_stamped_fields, twist_values)
 
-__all__ = ['odometry_fields_cdr', 'stamped_twist_fields_cdr', 'twist_values_cdr', 'RawReader',
-           'odometry_reader', 'stamped_twist_reader', 'twist_reader']
+__all__ = ['odometry_fields_cdr', 'stamped_twist_fields_cdr', 'twist_values_cdr',
+           'vector3_stamped_values_cdr', 'array_data_cdr', 'RawReader', 'odometry_reader',
+           'stamped_twist_reader', 'twist_reader', 'vector3_stamped_reader', 'array_reader',
+           'vector3_stamped_values', 'array_data']
 
 _LITTLE_ENDIAN_CDR = b'\x00\x01'  # the encapsulation kind (then two bytes of options)
 _HEADER = struct.Struct('<iII')  # stamp sec, nanosec, length of frame_id (with its NUL)
 _LENGTH = struct.Struct('<I')
 _POSE = struct.Struct('<7d')  # position x y z, orientation x y z w
 _TWIST = struct.Struct('<6d')  # linear x y z, angular x y z
+_VECTOR3 = struct.Struct('<3d')
+_SIZE_STRIDE = struct.Struct('<II')  # a MultiArrayDimension's size and stride
 _COVARIANCE = 36 * 8
 _PAYLOAD = 4  # CDR aligns relative to the payload, after the encapsulation header
 
@@ -156,6 +161,74 @@ def twist_values_cdr(data):
     return v, w
 
 
+def vector3_stamped_values_cdr(data):
+    """
+    Read :func:`vector3_stamped_values` of a serialized ``Vector3Stamped``.
+
+    Returns
+    -------
+    tuple or None
+        ``(stamp [ns], x, y, z)``; None when the bytes are not little-endian plain CDR with an
+        ASCII frame: deserialize.
+
+    """
+    try:
+        head = _header(data)
+        if head is None:
+            return None
+        sec, nanosec, _, o = head
+        x, y, z = _VECTOR3.unpack_from(data, _align(o, 8))
+    except struct.error:
+        return None
+    return sec * 1_000_000_000 + nanosec, x, y, z
+
+
+def vector3_stamped_values(msg):
+    """Return ``(stamp [ns], vector.x, vector.y, vector.z)`` of a ``Vector3Stamped``."""
+    v = msg.vector
+    return stamp_to_ns(msg.header.stamp), v.x, v.y, v.z
+
+
+def array_data_cdr(data):
+    """
+    Read :func:`array_data` of a serialized ``Float64MultiArray``.
+
+    The layout is stepped over (each label by its length, which must end with a NUL and hold
+    no other).
+
+    Returns
+    -------
+    tuple or None
+        The values of ``data``; None when the bytes are not little-endian plain CDR or do not
+        hold the whole message: deserialize.
+
+    """
+    if data[:2] != _LITTLE_ENDIAN_CDR:
+        return None
+    try:
+        (dims,) = _LENGTH.unpack_from(data, _PAYLOAD)
+        o = _PAYLOAD + 4
+        for _ in range(dims):
+            (n,) = _LENGTH.unpack_from(data, o)
+            end = o + 4 + n
+            if n < 1 or end > len(data) or data.find(b'\x00', o + 4, end) != end - 1:
+                return None
+            o = _align(end, 4) + _SIZE_STRIDE.size
+        o = _align(o, 4) + 4  # data_offset
+        (n,) = _LENGTH.unpack_from(data, o)
+        o = _align(o + 4, 8) if n else o + 4
+        if o + 8 * n > len(data):
+            return None
+        return struct.unpack_from(f'<{n}d', data, o)
+    except struct.error:
+        return None
+
+
+def array_data(msg):
+    """Return the values of a ``Float64MultiArray`` (``data``) as a tuple."""
+    return tuple(msg.data)
+
+
 class RawReader:
     """
     Read the fields of a serialized message: directly when possible, else through rclpy.
@@ -178,7 +251,9 @@ class RawReader:
         self.deserialized = 0  # messages that went through rclpy
 
     def __call__(self, data):
-        """Return the fields of ``data`` (bytes)."""
+        """Return the fields of ``data`` (bytes; a message, as a direct call may pass, is read)."""
+        if data.__class__ is not bytes:
+            return self._read_msg(data)
         fields = self._read_cdr(data)
         if fields is None:
             self.deserialized += 1
@@ -199,3 +274,13 @@ def stamped_twist_reader():
 def twist_reader():
     """Return the :class:`RawReader` of ``Twist`` -> ``(linear.x, angular.z)``."""
     return RawReader(Twist, twist_values_cdr, twist_values)
+
+
+def vector3_stamped_reader():
+    """Return the :class:`RawReader` of ``Vector3Stamped`` -> ``(stamp [ns], x, y, z)``."""
+    return RawReader(Vector3Stamped, vector3_stamped_values_cdr, vector3_stamped_values)
+
+
+def array_reader():
+    """Return the :class:`RawReader` of ``Float64MultiArray`` -> its values (a tuple)."""
+    return RawReader(Float64MultiArray, array_data_cdr, array_data)

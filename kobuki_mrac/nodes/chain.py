@@ -60,8 +60,8 @@ from kobuki_mrac.app import topics
 from kobuki_mrac.app.columns import ColumnLog
 from kobuki_mrac.core.scenarios import get_scenario
 from kobuki_mrac.core.sim import Trace, TRACE_COLUMNS
+from kobuki_mrac.nodes import cdr
 from kobuki_mrac.nodes import qos
-from kobuki_mrac.nodes.convert import odometry_sample, stamp_to_ns, twist_values
 from kobuki_mrac.nodes.fake_kobuki import FakeKobuki
 from kobuki_mrac.nodes.kinematic_controller import KinematicControllerNode
 from kobuki_mrac.nodes.mrac_compensator import MracCompensatorNode
@@ -84,6 +84,10 @@ _WIDTHS = (('odometry', 5), ('ground_truth', 5), ('reference', 5), ('u_c', 2), (
            ('model', 2), ('theta_hat', sum(c.startswith('theta_hat_') for c in TRACE_COLUMNS)),
            ('theta_c', sum(c.startswith('theta_c_') for c in TRACE_COLUMNS)), ('status', 2),
            ('cmd', 2))
+#: the reader of each message type the recorder takes (cdr.py)
+_READERS = {Odometry: cdr.odometry_reader, TwistStamped: cdr.stamped_twist_reader,
+            Twist: cdr.twist_reader, Vector3Stamped: cdr.vector3_stamped_reader,
+            Float64MultiArray: cdr.array_reader}
 
 
 class TraceRecorder(Node):
@@ -117,53 +121,67 @@ class TraceRecorder(Node):
         self._malformed = {'theta_hat': [], 'theta_c': [], 'status': []}
         self._refs = (None, None)  # (samples replayed, their ReferenceBuffer)
         q = qos.record_qos()
-        self.create_subscription(Odometry, topics.ODOM, self._store_odom(self._logs['odometry']),
-                                 q)
-        self.create_subscription(Odometry, topics.GROUND_TRUTH,
-                                 self._store_odom(self._logs['ground_truth']), q)
-        self.create_subscription(Odometry, topics.REFERENCE,
-                                 self._store_odom(self._logs['reference']),
-                                 qos.record_qos(latched=True))
-        self.create_subscription(TwistStamped, topics.KINEMATIC_CMD_VEL,
-                                 self._store_twist(self._logs['u_c']), q)
-        self.create_subscription(Vector3Stamped, topics.TRACKING_ERROR, self._on_error, q)
-        self.create_subscription(TwistStamped, topics.REFERENCE_MODEL,
-                                 self._store_twist(self._logs['model']), q)
+        # raw: the numbers are read from the serialized bytes, no Python message built (cdr.py)
+        self._readers = []
+        self._subscribe(Odometry, topics.ODOM, self._store_odom, 'odometry', q)
+        self._subscribe(Odometry, topics.GROUND_TRUTH, self._store_odom, 'ground_truth', q)
+        self._subscribe(Odometry, topics.REFERENCE, self._store_odom, 'reference',
+                        qos.record_qos(latched=True))
+        self._subscribe(TwistStamped, topics.KINEMATIC_CMD_VEL, self._store_twist, 'u_c', q)
+        self._subscribe(Vector3Stamped, topics.TRACKING_ERROR, self._store_vector, 'error', q)
+        self._subscribe(TwistStamped, topics.REFERENCE_MODEL, self._store_twist, 'model', q)
         for key, topic in (('theta_hat', topics.THETA_HAT), ('theta_c', topics.THETA_C),
                            ('status', topics.STATUS)):
-            self.create_subscription(Float64MultiArray, topic, self._store_array(key), q)
-        self.create_subscription(TwistStamped if stamped else Twist, topics.CMD_VEL,
-                                 self._store_twist(self._logs['cmd'], stamped), q)
+            self._subscribe(Float64MultiArray, topic, self._store_array, key, q)
+        self._subscribe(TwistStamped if stamped else Twist, topics.CMD_VEL, self._store_twist,
+                        'cmd', q)
 
-    @staticmethod
-    def _store_odom(log):
-        append = log.append
+    def _subscribe(self, msg_type, topic, store, key, q):
+        reader = _READERS[msg_type]()
+        self._readers.append(reader)
+        self.create_subscription(msg_type, topic, store(key, reader), q, raw=True)
 
-        def cb(msg):
-            o = odometry_sample(msg)
-            append(o.stamp_ns, o[1:])
+    @property
+    def deserialized(self):
+        """Return the messages taken that were deserialized by rclpy (not plain CDR)."""
+        return sum(r.deserialized for r in self._readers)
+
+    def _store_odom(self, key, read):
+        append = self._logs[key].append
+
+        def cb(data):
+            o = read(data)
+            append(o.stamp_ns, (o.x, o.y, o.yaw, o.v, o.w))
         return cb
 
-    @staticmethod
-    def _store_twist(log, stamped=True):
-        append = log.append
-        if not stamped:  # a Twist (cmd_vel by order) has no stamp: 0 is stored
-            def cb(msg):
-                append(0, (msg.linear.x, msg.angular.z))
+    def _store_twist(self, key, read):
+        append = self._logs[key].append
+        if read.msg_type is Twist:  # a Twist (cmd_vel by order) has no stamp: 0 is stored
+            def cb(data):
+                append(0, read(data))
             return cb
 
-        def cb_stamped(msg):
-            append(stamp_to_ns(msg.header.stamp), twist_values(msg))
+        def cb_stamped(data):
+            u = read(data)
+            append(u.stamp_ns, (u.v, u.w))
         return cb_stamped
 
-    def _store_array(self, key):
+    def _store_vector(self, key, read):
+        append = self._logs[key].append
+
+        def cb(data):
+            stamp, *xyz = read(data)
+            append(stamp, xyz)
+        return cb
+
+    def _store_array(self, key, read):
         append, bad, width = self._logs[key].append, self._malformed[key], self._widths[key]
         log = self._logs[key]
         # status: the first two values (saturated, adapting) are the trace's
         exact = key != 'status'
 
-        def cb(msg):
-            data = msg.data
+        def cb(raw):
+            data = read(raw)
             n = len(data)
             if n == width:
                 append(0, data)
@@ -173,10 +191,6 @@ class TraceRecorder(Node):
                 bad.append(len(log))
                 append(0, (float('nan'),) * width)
         return cb
-
-    def _on_error(self, msg):
-        v = msg.vector
-        self._logs['error'].append(stamp_to_ns(msg.header.stamp), (v.x, v.y, v.z))
 
     def destroy_node(self):
         """Destroy the node and delete the recorder's temporary files."""
