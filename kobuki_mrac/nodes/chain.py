@@ -445,9 +445,8 @@ def build_chain(scenario=DEFAULT_SCENARIO, controller='mrac', kinematic='tangent
         if record:
             rec_args = None if fake else ['--ros-args', '-r',
                                           f'{topics.GROUND_TRUTH}:={topics.ODOM}']
-            rec = TraceRecorder(stamped=stamped, parameter_overrides=_parameters(
-                {'use_sim_time': made[0].get_parameter('use_sim_time').value}),
-                cli_args=rec_args, **kw)
+            # the recorder reads stamps only: off /clock (one message fewer taken per period)
+            rec = TraceRecorder(stamped=stamped, cli_args=rec_args, **kw)
     except BaseException:
         for n in made:
             if n is not None:

@@ -230,7 +230,8 @@ class FakeKobuki(Node):
                                             m.yaw, m.v, m.w, pose_cov, twist_cov))
         self._gt_pub.publish(set_odometry(self._gt_msg, stamp, odom_f, base_f, gt.x, gt.y,
                                           gt.yaw, gt.v, gt.w))
-        self._joint_pub.publish(self._joint_state(stamp, gt.v, gt.w))
+        if self._joint_pub.get_subscription_count():  # (volatile: no one matched, no one gets it)
+            self._joint_pub.publish(self._joint_state(stamp, gt.v, gt.w))
         self.counters.bump('steps')
 
     def _publish_clock(self, stamp_ns):
