@@ -15,15 +15,21 @@
 """Tests of ``kobuki_mrac tune-gains`` (gain tuning on a digital twin)."""
 
 import argparse
+import dataclasses
 import json
 import math
 
 import pytest
 import yaml
 
+from kobuki_mrac.core.base import BaseEffects
 from kobuki_mrac.core.kinematic import KinematicGains
+from kobuki_mrac.core.metrics import tracking_metrics
+from kobuki_mrac.core.model import Theta
 from kobuki_mrac.core.mrac import MracGains
 from kobuki_mrac.core.rls import RlsGains
+from kobuki_mrac.core.scenarios import get_scenario
+from kobuki_mrac.core.sim import SimConfig, simulate
 from kobuki_mrac.tools import tune_gains
 
 #: a kobuki_nominal-like twin with a slower linear channel, as `tune` writes it
@@ -114,6 +120,37 @@ def test_tune_gains_on_twin(tmp_path, capsys):
     MracGains(a_m=tuple(comp['a_m']), gamma=tuple(comp['gamma']))
     RlsGains(forgetting=comp['rls']['forgetting'], delay_steps=comp['rls']['delay_steps'])
     assert kin['zeta'] == pytest.approx(rep['gains']['tuned']['zeta'], rel=1e-5)
+
+
+def test_tune_gains_simulates_the_twin(tmp_path, capsys):
+    # the Kobuki scenarios default to the wheel plant; tune-gains must run the twin instead
+    # (it ran the wheel plant, with the twin only as the initial estimate, until 2026-12-22)
+    twin = _twin(tmp_path)
+    out = tmp_path / 'tuned'
+    rc, _, err = _run(['--twin', twin, '--scenario', 'kobuki-eight', '--out', str(out),
+                       '--budget', '1', '--no-plots'], capsys)
+    assert rc == 0, err
+    rep = json.loads((out / 'report.json').read_text())
+    assert rep['scenario']['plant'] == 'theta'
+    th = Theta.from_array(TWIN_THETA)
+    sc = dataclasses.replace(get_scenario('kobuki-eight'), theta_true=th, theta0=th)
+    effects = BaseEffects.kobuki(command_delay=1)
+    want = {}
+    for plant in ('theta', 'wheels'):
+        cfg = SimConfig(controller='mrac', seed=0, effects=effects, plant=plant,
+                        rls_gains=RlsGains(delay_steps=1))
+        want[plant] = tracking_metrics(simulate(sc, cfg), sc.window)[rep['search']['metric']]
+    assert abs(want['theta'] - want['wheels']) > 1e-3  # the two plants are told apart
+    assert rep['cost']['default'] == pytest.approx(want['theta'], rel=1e-12)
+
+
+def test_fault_scenario_is_refused_on_a_twin(tmp_path, capsys):
+    out = tmp_path / 'tuned'
+    rc, stdout, err = _run(['--twin', _twin(tmp_path), '--scenario', 'fault-stall', '--out',
+                            str(out)], capsys)
+    assert rc == 2 and stdout == ''
+    assert len(err.strip().splitlines()) == 1 and 'wheel plant only' in err
+    assert not out.exists()
 
 
 def test_help(capsys):

@@ -17,9 +17,11 @@ Tune the controller gains on a digital twin: ``kobuki_mrac tune-gains --twin par
 
 The twin is the ``fake_kobuki`` section of a ``params.yaml`` written by ``kobuki_mrac tune``
 (``theta`` and, when a delay was found, ``command_delay`` in 20 ms packets). The named scenario
-is run with the twin as the true plant and as the compensator's initial estimate, the twin's
-command delay in the base and in the estimator (``RlsGains.delay_steps``), and the other Kobuki
-effects per ``--effects`` (``kobuki``: encoding, timeout, encoders, gyro; ``none``: off).
+is run on the twin (a theta plant, :func:`twin_scenario`, not the scenario's default wheel
+plant, which is not the user's robot) as the true plant and as the compensator's initial
+estimate, the twin's command delay in the base and in the estimator (``RlsGains.delay_steps``),
+and the other Kobuki effects per ``--effects`` (``kobuki``: encoding, timeout, encoders, gyro;
+``none``: off).
 
 Searched gains, each bounded and searched in log space (forgetting as ``1 - lambda``), scaled
 to the unit cube:
@@ -76,7 +78,7 @@ from kobuki_mrac.tools.common import UserError
 from kobuki_mrac.tools.common import write_json
 from kobuki_mrac.tools.text import mm
 
-__all__ = ['main', 'build_parser', 'load_twin', 'Twin', 'GainSpace', 'Objective',
+__all__ = ['main', 'build_parser', 'load_twin', 'Twin', 'twin_scenario', 'GainSpace', 'Objective',
            'search', 'params_yaml', 'BOUNDS', 'DEFAULT_BUDGET', 'FAIL_COST',
            'SATURATION_LIMIT']
 
@@ -185,6 +187,41 @@ def load_twin(path):
         return Twin(th, delay, os.path.abspath(path))
     except ValueError as exc:
         raise UserError(f'twin {path}: {exc}') from None
+
+
+def twin_scenario(scenario, twin):
+    """
+    Return the scenario with the twin as its plant.
+
+    The twin is a theta plant: the scenario runs on ``plant='theta'`` whatever its default
+    (the Kobuki scenarios default to the wheel plant, which is not the user's robot), with the
+    twin as the true plant and as the compensator's initial estimate.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The named scenario.
+    twin : Twin
+        The identified plant.
+
+    Returns
+    -------
+    Scenario
+        The scenario on the twin.
+
+    Raises
+    ------
+    UserError
+        The scenario's events act on the wheel plant only and it has no theta schedule that
+        stands for them (the fault scenarios): on the twin they would silently not happen.
+
+    """
+    if scenario.events and not scenario.schedule:
+        kinds = ', '.join(sorted({type(e).__name__ for e in scenario.events}))
+        raise UserError(f'{scenario.name}: its events ({kinds}) act on the wheel plant only, '
+                        'and the twin is a theta plant; choose a scenario without them')
+    return dataclasses.replace(scenario, theta_true=twin.theta, theta0=twin.theta,
+                               plant='theta')
 
 
 # ------------------------------------------------------------------------------------------------
@@ -647,7 +684,7 @@ def run(opts):
     start = time.monotonic()
     twin = load_twin(opts.twin)
     base_sc = user_scenario(opts.scenario)
-    sc = dataclasses.replace(base_sc, theta_true=twin.theta, theta0=twin.theta)
+    sc = twin_scenario(base_sc, twin)
     if sc.schedule:
         print(f'note: {sc.name} changes the plant at t = '
               f'{", ".join(f"{c.t:g}" for c in sc.schedule)} s to its own values, not to '
@@ -688,7 +725,7 @@ def run(opts):
         report = {
             'twin': {'path': twin.path, 'theta': twin.theta.as_array().tolist(),
                      'command_delay': twin.command_delay},
-            'scenario': {'name': sc.name, 'description': base_sc.description,
+            'scenario': {'name': sc.name, 'description': base_sc.description, 'plant': sc.plant,
                          'duration': sc.duration, 'window': list(sc.window)},
             'effects': effects.as_dict(),
             'gains': {'tuned': best['gains'], 'default': default_entry['gains']},
