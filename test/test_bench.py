@@ -38,6 +38,16 @@ from kobuki_mrac.bench.simulation import CONTROLLERS
 from kobuki_mrac.bench.targets import evaluate_targets, TARGETS
 
 
+def _gain_row(search, default_rms, tuned_rms, tv):
+    """Return a row of the gain transfer (the MRAC's RMS, its (v, w) variation; kinematic 0.2)."""
+    def run(rms, tv_v, tv_w):
+        return {'mrac': {'rms': rms, 'max': rms, 'tv_v': tv_v, 'tv_w': tv_w},
+                'kinematic': {'rms': 1e-2, 'max': 1e-2, 'tv_v': 0.2, 'tv_w': 0.2}}
+    return {'config': 'hard, 0 kg', 'search': search, 'gains': {},
+            'twin': {'default': 1e-3, 'tuned': 5e-4},
+            'plant': {'default': run(default_rms, 0.2, 0.2), 'tuned': run(tuned_rms, *tv)}}
+
+
 def _finite(x):
     return isinstance(x, (int, float)) and math.isfinite(x)
 
@@ -153,6 +163,30 @@ def test_identification_structure(small_run):
     assert len(res['step_responses']) == 8
 
 
+def test_gain_transfer_structure(small_run):
+    """
+    tune-gains on the quick run's twin (budget 8), the tuned gains run on the wheel plant.
+
+    Measured (2026-12-22): the default search (zeta, b) 6.73 -> 5.60 mm on the plant (0.83 x),
+    command variation 1.38 x kinematic only's; asserted: tuned <= default on the plant (the
+    target) and <= 2 x the measured variation ratio.
+    """
+    _, res = small_run
+    rows = {r['search']: r for r in res['gain_transfer']}
+    assert set(rows) == {'kinematic', 'all'}
+    assert set(rows['kinematic']['gains']) == {'zeta', 'b'}
+    assert set(rows['all']['gains']) == {'a_m', 'gamma_scale', 'zeta', 'b', 'forgetting'}
+    for r in rows.values():
+        assert r['config'] == 'hard, 0 kg'
+        assert r['twin']['tuned'] <= r['twin']['default']  # the best evaluated on the twin
+        assert r['plant']['default'] == rows['kinematic']['plant']['default']
+    plant = rows['kinematic']['plant']
+    assert plant['tuned']['mrac']['rms'] <= plant['default']['mrac']['rms']
+    t = plant['tuned']
+    assert max(t['mrac']['tv_v'] / t['kinematic']['tv_v'],
+               t['mrac']['tv_w'] / t['kinematic']['tv_w']) <= 2.8
+
+
 def test_compute_structure(small_run):
     """The timed steps are counted and their statistics are finite and ordered."""
     _, res = small_run
@@ -231,6 +265,8 @@ def test_evaluate_targets_pass_and_miss():
     res = {'tracking': [row, fault],
            'robustness': [{'member': 'a', 'ok': True}, {'member': 'b', 'ok': False}],
            'identification': [{'held_out_r2': [0.97, 0.94]}],
+           'gain_transfer': [_gain_row('kinematic', 2e-3, 3e-3, (0.2, 0.5)),
+                             _gain_row('all', 2e-3, 1e-3, (0.1, 0.9))],
            'montecarlo_wheels': {'runs': 3, 'kind': 'wheels', 'workers': 2, 'wall_time': 70.0,
                                  'controllers': {
                                      'mrac': {'failures': 0, 'failed_runs': [], 'errors': []}}},
@@ -257,6 +293,12 @@ def test_evaluate_targets_pass_and_miss():
     assert rob[0]['status'] == 'MISS' and 'b' in rob[0]['note']
     idn = [v for k, v in t.items() if k.startswith('identification')]
     assert idn[0]['status'] == 'MISS' and abs(idn[0]['value'] - 0.94) < 1e-12
+    gt = {k: v for k, v in t.items() if k.startswith('tune-gains')}
+    assert len(gt) == 4
+    judged = [v for k, v in gt.items() if 'default search' in k]
+    assert [v['status'] for v in judged] == ['MISS', 'PASS']  # RMS 1.5 x worse; TV 2.5 x
+    assert abs(judged[0]['value'] - 1.5) < 1e-12 and abs(judged[1]['value'] - 2.5) < 1e-12
+    assert all(v['status'] == 'n/a' for k, v in gt.items() if 'search all' in k)
     assert t['Monte-Carlo failures of MRAC (3 wheels plants)']['status'] == 'PASS'
     wall = [v for k, v in t.items() if k.startswith('Monte-Carlo wall time')]
     assert wall[0]['status'] == 'MISS'

@@ -58,8 +58,8 @@ def _run(argv, capsys):
 
 
 def test_gain_space_round_trip():
-    for per_channel in (False, True):
-        space = tune_gains.GainSpace(per_channel)
+    for per_channel, search in ((False, 'kinematic'), (False, 'all'), (True, 'all')):
+        space = tune_gains.GainSpace(per_channel, search)
         d = space.defaults()
         assert space.from_unit(space.to_unit(d)) == d  # the defaults come back exactly
         lo = space.from_unit([0.0] * len(space.names))
@@ -72,18 +72,47 @@ def test_gain_space_round_trip():
         assert kg == KinematicGains()
         assert mg == MracGains()
         assert rg == RlsGains(delay_steps=1)
+        if search == 'kinematic':
+            assert space.names == ('zeta', 'b')
+            continue
         # a changed a_m keeps unity DC gain (b_m follows a_m)
         _, mg, _ = space.gains(dict(d, **{space.names[0]: 30.0}), 1)
         assert mg.b_m_eff[0] == mg.a_m[0] == 30.0
+    with pytest.raises(ValueError, match='search=all'):
+        tune_gains.GainSpace(True, 'kinematic')
+    with pytest.raises(ValueError, match='unknown search'):
+        tune_gains.GainSpace(False, 'mrac')
+
+
+def test_default_search_keeps_the_adaptation_gains(tmp_path, capsys):
+    # by default only the kinematic law is tuned: the adaptation gains tuned on a twin did not
+    # carry over to the wheel plant (README, Bags); the file leaves them to the node's defaults
+    out = tmp_path / 'tuned'
+    rc, stdout, err = _run(['--twin', _twin(tmp_path), '--scenario', 'kobuki-eight', '--out',
+                            str(out), '--budget', '6', '--no-plots'], capsys)
+    assert rc == 0, err
+    assert 'warning' not in err
+    rep = json.loads((out / 'report.json').read_text())
+    assert rep['search']['gains_searched'] == ['zeta', 'b']
+    assert all(set(h['gains']) == {'zeta', 'b'} for h in rep['history'])
+    assert rep['node_parameters']['tuned']['gamma'] == list(MracGains().gamma)
+    params = yaml.safe_load((out / 'params.yaml').read_text())
+    comp = params['mrac_compensator']['ros__parameters']
+    assert set(comp) == {'rls', 'theta0'} and comp['rls'] == {'delay_steps': 1}
+    assert set(params['kinematic_controller']['ros__parameters']['tangent']) == {'zeta', 'b'}
+    rc, stdout, err = _run(['--twin', _twin(tmp_path), '--scenario', 'kobuki-eight', '--out',
+                            str(tmp_path / 'other'), '--a-m-per-channel'], capsys)
+    assert rc == 2 and '--search all' in err and len(err.strip().splitlines()) == 1
 
 
 def test_tune_gains_on_twin(tmp_path, capsys):
     twin = _twin(tmp_path)
     out = tmp_path / 'tuned'
     rc, stdout, err = _run(['--twin', twin, '--scenario', 'kobuki-eight', '--out', str(out),
-                            '--budget', '8', '--seed', '0'], capsys)
+                            '--budget', '8', '--seed', '0', '--search', 'all'], capsys)
     assert rc == 0, err
     assert 'tuned' in stdout and str(out) in stdout
+    assert err.startswith('warning: --search all')
     for name in ('params.yaml', 'report.json', 'search.png'):
         assert (out / name).is_file(), name
     assert (out / 'search.png').stat().st_size > 1000

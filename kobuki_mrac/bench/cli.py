@@ -28,6 +28,7 @@ import time
 from kobuki_mrac.bench.compute import run_compute
 from kobuki_mrac.bench.diagnosis import (explain_latency, explain_lockstep, explain_memory,
                                          where_the_time_goes)
+from kobuki_mrac.bench.gains import run_gain_transfer
 from kobuki_mrac.bench.identification import (identification_configs, run_identification,
                                               step_responses)
 from kobuki_mrac.bench.latency import run_latency
@@ -161,9 +162,11 @@ def run_bench(a, log=print):
         res['montecarlo'] = run_montecarlo(runs, a.seed, a.mc_workers, duration=a.mc_duration,
                                            log=log, kind='theta')
     if 'identification' in sections:
-        configs = identification_configs()[:1] if q else None
+        configs = identification_configs()[:1] if q else identification_configs()
         res['identification'] = run_identification(40.0 if q else 120.0, a.seed + 1, log,
                                                    configs)
+        res['gain_transfer'] = run_gain_transfer(res['identification'], configs,
+                                                 8 if q else 60, log)
         res['step_responses'] = step_responses()
     if 'velocity' in sections:
         res['velocity'] = run_velocity(log)

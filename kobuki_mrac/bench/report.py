@@ -17,6 +17,7 @@
 import os
 
 from kobuki_mrac.bench.figures import write_figures
+from kobuki_mrac.bench.gains import GAIN_SCENARIO
 from kobuki_mrac.bench.simulation import CONTROLLERS
 from kobuki_mrac.bench.targets import TARGETS
 from kobuki_mrac.bench.text import fmt, fmt_value, md_table, mm
@@ -154,6 +155,26 @@ def markdown_report(results):
             (r['config'],) + tuple(f'{x:.4g}' for x in r['theta'])
             + (r['delay_steps'], fmt(r['fit']['v']['free_run']['r2']),
                fmt(r['held_out_r2'][0]), fmt(r['held_out_r2'][1])) for r in ident]))
+    gains = results.get('gain_transfer')
+    if gains:
+        parts.append('`kobuki_mrac tune-gains` on each identified twin (Nelder-Mead from the '
+                     f'defaults, {GAIN_SCENARIO}, the odometry RMS as the cost), the tuned gains '
+                     'then run on the wheel plant the bag came from (MRAC with the supervisor); '
+                     'command variation as a ratio to kinematic only with the same kinematic '
+                     'law:\n')
+        rows = []
+        for r in gains:
+            d, t = r['plant']['default'], r['plant']['tuned']
+            tv = max(t['mrac']['tv_v'] / t['kinematic']['tv_v'],
+                     t['mrac']['tv_w'] / t['kinematic']['tv_w'])
+            rows.append((r['config'], r['search'], ', '.join(
+                f'{k} {v:.4g}' for k, v in r['gains'].items()),
+                mm(r['twin']['default']), mm(r['twin']['tuned']), mm(d['mrac']['rms']),
+                mm(t['mrac']['rms']), fmt(tv, 2), mm(t['kinematic']['rms'])))
+        parts.append(md_table(['plant', 'search', 'tuned gains', 'twin: default [mm]',
+                               'twin: tuned [mm]', 'plant: default [mm]', 'plant: tuned [mm]',
+                               'plant: tuned variation / kinematic', 'plant: kinematic only, '
+                               'tuned law [mm]'], rows))
     steps = results.get('step_responses')
     if steps:
         parts.append('Step responses of the wheel plant (0.3 m/s, 1.5 rad/s, true velocities):'

@@ -39,6 +39,8 @@ TARGETS = {
     'recovery_s': 5.0,  # back within RECOVERY_ERROR after a fault [s] (<=)
     # identification
     'held_out_r2': 0.95,  # held-out free-run R^2, worst of v, w and the plants (>=)
+    # tune-gains (default search) on the identified twin, run on the wheel plant
+    'gain_transfer_rms': 1.0,  # MRAC odometry RMS, tuned / default gains, worst plant (<=)
     # Monte-Carlo
     'mc_failures': 0,  # failures of the MRAC (<=)
     'mc_wall_s': 60.0,  # wall time of the wheel-plant Monte-Carlo [s] (<=)
@@ -66,6 +68,36 @@ LOCKSTEP_PERIOD_TARGET = 'lockstep control period / one round of three bare rela
 def _target(name, value, target, ok, note=''):
     return {'target': name, 'value': value, 'goal': target,
             'status': 'n/a' if ok is None else ('PASS' if ok else 'MISS'), 'note': note}
+
+
+def _gain_transfer_targets(rows):
+    """Return the targets of tune-gains checked on the wheel plant (default search judged)."""
+    out = []
+    for name in ('kinematic', 'all'):
+        sel = [r for r in rows or () if r['search'] == name]
+        if not sel:
+            continue
+        ratio = {r['config']: r['plant']['tuned']['mrac']['rms']
+                 / r['plant']['default']['mrac']['rms'] for r in sel}
+        tv = {}
+        for r in sel:
+            ours, kin = r['plant']['tuned']['mrac'], r['plant']['tuned']['kinematic']
+            tv[r['config']] = max(ours['tv_v'] / kin['tv_v'], ours['tv_w'] / kin['tv_w'])
+        worst, worst_tv = max(ratio, key=ratio.get), max(tv, key=tv.get)
+        what = ('tune-gains on the identified twin (default search: the kinematic law), on the '
+                'wheel plant' if name == 'kinematic' else
+                'tune-gains --search all on the identified twin, on the wheel plant '
+                '(opt-in, for information)')
+        judged = name == 'kinematic'
+        goal, goal_tv = TARGETS['gain_transfer_rms'], TARGETS['tv_ratio']
+        out.append(_target(f'{what}: MRAC odometry RMS tuned / default gains (worst plant)',
+                           ratio[worst], f'<= {goal}' if judged else 'reported',
+                           ratio[worst] <= goal if judged else None, f'worst: {worst}'))
+        out.append(_target(f'{what}: MRAC command variation / kinematic only, tuned gains '
+                           '(worst plant, v or w)', tv[worst_tv],
+                           f'<= {goal_tv}' if judged else 'reported',
+                           tv[worst_tv] <= goal_tv if judged else None, f'worst: {worst_tv}'))
+    return out
 
 
 def _tracking_targets(row, key, label):
@@ -168,6 +200,7 @@ def evaluate_targets(results):
                            f'>= {goal}', low >= goal, '' if low >= goal else
                            f'worst: {worst.get("config", "?")}; the theta model misses the '
                            'wheel plant (see the README: where the theta model misses)'))
+    out.extend(_gain_transfer_targets(results.get('gain_transfer')))
     for mc in (results.get('montecarlo_wheels'), results.get('montecarlo')):
         if not mc:
             continue

@@ -24,7 +24,14 @@ and the other Kobuki effects per ``--effects`` (``kobuki``: encoding, timeout, e
 ``none``: off).
 
 Searched gains, each bounded and searched in log space (forgetting as ``1 - lambda``), scaled
-to the unit cube:
+to the unit cube. ``--search kinematic`` (the default) searches ``zeta`` and ``b`` of the kinematic
+law and keeps the adaptation gains at their defaults; ``--search all`` searches every gain below
+(opt-in). Why: measured on the wheel plant (README, Bags), the kinematic law's gains tuned on a
+twin identified from a wheel-plant bag carry over to the wheel plant (MRAC odometry RMS 6.7-7.6 mm
+with the defaults, 2.1-2.5 mm tuned, commands within 3 x the kinematic command's variation), but
+the adaptation gains do not: the twin is the controller's own first-order model, without the
+wheel loop's unmodelled dynamics, and rewards a slow reference model, a high ``Gamma`` and fast
+forgetting, which chattered on the wheel plant (20-158 mm, command variation up to 18 x).
 
 - ``a_m``: reference model pole(s) [1/s] in [2, 50], one value for both channels (or one per
   channel with ``--a-m-per-channel``);
@@ -43,8 +50,8 @@ and the result is the best set evaluated, so it is never worse than the defaults
 ``--budget`` caps the number of simulations.
 
 Outputs: ``params.yaml`` (``kinematic_controller``: ``tangent.zeta``, ``tangent.b``;
-``mrac_compensator``: ``mrac.a_m``, ``mrac.gamma``, ``rls.forgetting``, ``rls.delay_steps``,
-``theta0``), ``report.json`` (the
+``mrac_compensator``: ``theta0``, ``rls.delay_steps`` and, with ``--search all``, ``mrac.a_m``,
+``mrac.gamma``, ``rls.forgetting``), ``report.json`` (the
 gains, the predicted metrics of the tuned and the default gains, the same on a second noise
 seed, every evaluation, the search settings) and ``search.png``.
 """
@@ -78,9 +85,9 @@ from kobuki_mrac.tools.common import UserError
 from kobuki_mrac.tools.common import write_json
 from kobuki_mrac.tools.text import mm
 
-__all__ = ['main', 'build_parser', 'load_twin', 'Twin', 'twin_scenario', 'GainSpace', 'Objective',
-           'search', 'params_yaml', 'BOUNDS', 'DEFAULT_BUDGET', 'FAIL_COST',
-           'SATURATION_LIMIT']
+__all__ = ['main', 'build_parser', 'load_twin', 'Twin', 'twin_scenario', 'GainSpace',
+           'Objective', 'search', 'params_yaml', 'BOUNDS', 'DEFAULT_BUDGET', 'FAIL_COST',
+           'SATURATION_LIMIT', 'SEARCHES']
 
 #: Search bounds of every gain (forgetting: of lambda itself).
 BOUNDS = {'a_m': (2.0, 50.0), 'gamma_scale': (0.01, 10.0), 'zeta': (0.3, 1.5),
@@ -94,6 +101,8 @@ SATURATION_LIMIT = 0.2
 #: Penalty per unit of saturated fraction above the limit [m].
 SATURATION_WEIGHT = 1.0
 METHODS = ('nelder-mead', 'de')
+#: what ``--search`` tunes: the kinematic law's gains (the default), or every gain
+SEARCHES = {'kinematic': ('zeta', 'b'), 'all': ('a_m', 'gamma_scale', 'zeta', 'b', 'forgetting')}
 METRICS = ('rms_position', 'rms_position_odom')
 
 
@@ -239,14 +248,25 @@ class GainSpace:
     Parameters
     ----------
     per_channel : bool
-        Search ``a_m`` per channel (two coordinates) instead of one shared value.
+        Search ``a_m`` per channel (two coordinates) instead of one shared value (only with
+        ``search='all'``).
+    search : str
+        A key of :data:`SEARCHES`: ``kinematic`` (``zeta``, ``b``; the other gains stay at
+        their defaults) or ``all``.
 
     """
 
-    def __init__(self, per_channel=False):
+    def __init__(self, per_channel=False, search='kinematic'):
+        if search not in SEARCHES:
+            raise ValueError(f'unknown search {search!r}; known: {", ".join(SEARCHES)}')
+        if per_channel and search != 'all':
+            raise ValueError('a_m per channel is searched only with search=all')
         self.per_channel = bool(per_channel)
-        self.names = (('a_m1', 'a_m2') if per_channel else ('a_m',)) + (
-            'gamma_scale', 'zeta', 'b', 'forgetting')
+        self.search = search
+        names = SEARCHES[search]
+        if per_channel:
+            names = ('a_m1', 'a_m2') + names[1:]
+        self.names = names
 
     @staticmethod
     def _log_bounds(name):
@@ -312,13 +332,17 @@ class GainSpace:
             Gains by name.
 
         """
+        out = self._all_defaults()
+        return {name: out[name] for name in self.names}
+
+    def _all_defaults(self):
         mg, kg, rg = MracGains(), KinematicGains(), RlsGains()
         out = {'gamma_scale': 1.0, 'zeta': kg.zeta, 'b': kg.b, 'forgetting': rg.forgetting}
         if self.per_channel:
             out['a_m1'], out['a_m2'] = mg.a_m
         else:
             out['a_m'] = mg.a_m[0]
-        return {name: out[name] for name in self.names}
+        return out
 
     def gains(self, values, delay_steps):
         """
@@ -327,7 +351,7 @@ class GainSpace:
         Parameters
         ----------
         values : dict
-            Gains by name.
+            Gains by name (the ones not searched: their defaults).
         delay_steps : int
             Input delay of the estimator [control periods].
 
@@ -337,6 +361,7 @@ class GainSpace:
             ``(KinematicGains, MracGains, RlsGains)``.
 
         """
+        values = {**self._all_defaults(), **values}
         a_m = ((values['a_m1'], values['a_m2']) if self.per_channel
                else (values['a_m'], values['a_m']))
         # a new MracGains, not dataclasses.replace(): the default's b_m is already resolved to
@@ -536,9 +561,12 @@ def params_yaml(space, values, twin, source=''):
     """
     import yaml
     kg, mg, rg = space.gains(values, twin.command_delay)
-    comp = {'mrac': {'a_m': [_r(x) for x in mg.a_m], 'gamma': [_r(x) for x in mg.gamma]},
-            'rls': {'forgetting': _r(rg.forgetting, 8), 'delay_steps': int(rg.delay_steps)},
+    comp = {'rls': {'delay_steps': int(rg.delay_steps)},
             'theta0': [_r(x) for x in twin.theta.as_array()]}
+    if space.search == 'all':  # the adaptation gains only when they were searched
+        comp = {'mrac': {'a_m': [_r(x) for x in mg.a_m], 'gamma': [_r(x) for x in mg.gamma]},
+                'rls': {'forgetting': _r(rg.forgetting, 8), 'delay_steps': int(rg.delay_steps)},
+                'theta0': comp['theta0']}
     data = {'kinematic_controller': {'ros__parameters': {
         'tangent': {'zeta': _r(kg.zeta), 'b': _r(kg.b)}}},
             'mrac_compensator': {'ros__parameters': comp}}
@@ -655,8 +683,14 @@ def build_parser():
                    help='cost: RMS error of the odometry pose, what the controller acts on '
                    '(default; the true pose with --effects none), or of the true pose (adds '
                    'the odometry drift, which the gains hardly change)')
+    p.add_argument('--search', choices=SEARCHES, default='kinematic',
+                   help='kinematic: zeta and b of the kinematic law (default: measured to carry '
+                   'over from a twin to the wheel plant); all: also a_m, Gamma and the '
+                   'forgetting factor (opt-in: tuned on a twin they chattered on the wheel '
+                   'plant)')
     p.add_argument('--a-m-per-channel', action='store_true',
-                   help='search a_m of v and w separately (default: one value)')
+                   help='with --search all: search a_m of v and w separately (default: one '
+                   'value)')
     p.add_argument('--overwrite', action='store_true', help='replace a non-empty --out')
     p.add_argument('--no-plots', action='store_true', help='skip the figure')
     return p
@@ -682,6 +716,8 @@ def run(opts):
 
     """
     start = time.monotonic()
+    if opts.a_m_per_channel and opts.search != 'all':
+        raise UserError('--a-m-per-channel needs --search all')
     twin = load_twin(opts.twin)
     base_sc = user_scenario(opts.scenario)
     sc = twin_scenario(base_sc, twin)
@@ -693,7 +729,11 @@ def run(opts):
         effects = BaseEffects.kobuki(command_delay=twin.command_delay)
     else:
         effects = BaseEffects(command_delay=twin.command_delay)
-    space = GainSpace(opts.a_m_per_channel)
+    space = GainSpace(opts.a_m_per_channel, opts.search)
+    if opts.search == 'all':
+        print("warning: --search all tunes the adaptation gains on the twin, the controller's "
+              'own model; on the wheel plant such gains chattered (README, Bags): check them on '
+              'the robot at low speed first', file=sys.stderr)
     obj = Objective(sc, effects, space, twin.command_delay, opts.budget, opts.seed,
                     opts.metric)
     with output_dir(opts.out, opts.overwrite) as tmp:
@@ -742,6 +782,7 @@ def run(opts):
             'at_bound': at_bound,
             'search': {'method': opts.method, 'budget': opts.budget, 'seed': opts.seed,
                        'metric': opts.metric, 'a_m_per_channel': bool(opts.a_m_per_channel),
+                       'gains_searched': list(space.names),
                        'bounds': BOUNDS, 'space': 'log of each gain (of 1 - forgetting), '
                        'scaled to [0, 1]', 'start': 'default gains',
                        'fail_cost': FAIL_COST, 'saturation_limit': SATURATION_LIMIT,
