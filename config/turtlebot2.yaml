@@ -96,6 +96,12 @@
       normalize: true
       q: [1.0, 1.0]
       sigma: 0.5  # more leakage
+    l1:  # the l1 mode only (kobuki_mrac/core/l1.py); the defaults
+      omega_c: [0.5, 2.0]  # low-pass C bandwidth (v, w) [rad/s]
+      sigma_max: [0.5, 2.0]
+      feedforward: [0.0, 1.0]  # v: none, the kinematic command's jitter would pass (x 1/b)
+      freeze_after: 0.2  # [s] of saturation: the RLS stops learning (a stall)
+      nominal: rls
     rls:
       coupling_max: 0.1  # above every published |theta3|, |theta5| (0.084 at most)
       delay_max: 3  # the delay is identified online among 0..3 packets

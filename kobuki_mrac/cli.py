@@ -200,8 +200,8 @@ _DELEGATED = {
 def _add_sim_args(p):
     from kobuki_mrac.core.sim import CONTROLLERS, KINEMATIC_CONTROLLERS
     p.add_argument('--controller', choices=CONTROLLERS, default='mrac',
-                   help='compensator: mrac (default), fixed, kinematic, or martins (the '
-                   'Martins et al. 2008 baseline)')
+                   help='compensator: mrac (default), fixed, kinematic, l1 (L1 adaptive '
+                   'control) or martins (the Martins et al. 2008 baseline)')
     p.add_argument('--kinematic-controller', choices=KINEMATIC_CONTROLLERS, default='tangent',
                    help='kinematic law: tangent (the paper, default) or dfl')
     p.add_argument('--duration', type=float, default=None, help='override the duration [s]')

@@ -33,6 +33,7 @@ import re
 
 from kobuki_mrac.app.supervisor import SupervisorParams
 from kobuki_mrac.core.base import StepDisturbance, ThetaChange
+from kobuki_mrac.core.l1 import L1Gains
 from kobuki_mrac.core.model import KobukiLimits
 from kobuki_mrac.core.mrac import MracGains
 from kobuki_mrac.core.rls import RlsGains
@@ -44,7 +45,7 @@ __all__ = ['DEFAULT_SCENARIO', 'NODE_NAMES', 'TRAJECTORY_CLASSES', 'trajectory_k
            'shape_fields', 'trajectory_parameters', 'limits_parameters', 'effects_parameters',
            'scenario_parameters', 'flatten', 'file_parameters', 'DRIVER_COMMAND_TIMEOUT',
            'wheel_plant_parameters', 'build_wheel_plant', 'gains_parameters',
-           'gains_from_parameters']
+           'gains_from_parameters', 'l1_from_parameters']
 
 #: the scenario the tools run by default
 DEFAULT_SCENARIO = 'kobuki-eight'
@@ -322,6 +323,30 @@ def gains_from_parameters(values):
         mk['b_m'] = None
     return MracGains(**mk), RlsGains(**pick('rls', RlsGains)), \
         SupervisorParams(**pick('supervisor', SupervisorParams))
+
+
+def l1_from_parameters(values):
+    """
+    Build the settings of the ``l1`` mode from the ``l1.*`` values.
+
+    Parameters
+    ----------
+    values : dict
+        Dotted parameter names to values.
+
+    Returns
+    -------
+    L1Gains
+        A field the values do not state keeps its default.
+
+    """
+    kw = {}
+    for f in dataclasses.fields(L1Gains):
+        key = f'l1.{f.name}'
+        if key in values:
+            v = values[key]
+            kw[f.name] = tuple(v) if isinstance(v, list) else v
+    return L1Gains(**kw)
 
 
 def flatten(params, prefix=''):

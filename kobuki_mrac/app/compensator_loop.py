@@ -46,6 +46,7 @@ from kobuki_mrac.app import sync
 from kobuki_mrac.app.supervisor import AdaptationSupervisor, SupervisorParams
 from kobuki_mrac.app.sync import ns_to_sec, sec_to_ns
 from kobuki_mrac.app.telemetry import ERROR, INFO, Log, OK, RateWarning, Rejections, WARN
+from kobuki_mrac.core.l1 import L1Gains
 from kobuki_mrac.core.model import KobukiLimits, Theta
 from kobuki_mrac.core.mrac import MracCompensator, MracGains
 from kobuki_mrac.core.rls import RlsGains
@@ -74,6 +75,7 @@ class MracConfig(NamedTuple):
     guard: guard.GuardConfig
     suspect_hold: float
     supervisor: SupervisorParams
+    l1: L1Gains = None
 
 
 class Command(NamedTuple):
@@ -135,7 +137,7 @@ class CompensatorLoop:
         # behind a velocity source a channel requested at zero is not driven (MracCompensator)
         self.compensator = MracCompensator(cfg.theta0, cfg.mode, cfg.gains, cfg.rls,
                                            cfg.limits, cfg.dt,
-                                           hold_unrequested=requests is not None)
+                                           hold_unrequested=requests is not None, l1=cfg.l1)
         self.supervisor = AdaptationSupervisor(cfg.supervisor, cfg.dt)
         self.odom = sync.StampedBuffer(capacity=100)
         self._pending = None  # (stamp_ns, frame, (v_c, w_c)) waiting for its odometry
@@ -187,6 +189,8 @@ class CompensatorLoop:
             comp.set_gains(cfg.gains)
         if cfg.rls != old.rls:
             comp.set_rls_gains(cfg.rls)
+        if cfg.l1 != old.l1:
+            comp.set_l1_gains(cfg.l1 if cfg.l1 is not None else L1Gains())
         if cfg.mode != old.mode:
             comp.mode = cfg.mode
             comp.resume(self.measured())

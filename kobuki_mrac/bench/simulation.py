@@ -90,8 +90,9 @@ def simulate_controller(scenario, controller, seed=0, duration=None, plant=None)
     scenario : Scenario
         What to run.
     controller : str
-        A key of :data:`CONTROLLERS`, or ``floor`` (tangent law, perfect base);
-        ``mrac_robot`` is the MRAC with the settings of :data:`ROBOT_FILE`.
+        A key of :data:`CONTROLLERS`, ``l1`` (the L1 mode, default settings, unsupervised:
+        not in the default sections) or ``floor`` (tangent law, perfect base); ``mrac_robot``
+        is the MRAC with the settings of :data:`ROBOT_FILE`.
     seed : int
         Seed of the base's noise.
     duration : float, optional
@@ -120,11 +121,11 @@ def simulate_controller(scenario, controller, seed=0, duration=None, plant=None)
         return simulate_supervised(scenario, SimConfig(controller='mrac', duration=duration,
                                                        seed=seed, plant=plant, mrac_gains=mg,
                                                        rls_gains=rg), supervisor=sup)
-    if controller in ('kinematic', 'fixed', 'martins'):
+    if controller in ('kinematic', 'fixed', 'martins', 'l1'):
         return simulate(scenario, SimConfig(controller=controller, duration=duration,
                                             seed=seed, plant=plant))
     raise ValueError(f'unknown controller {controller!r}; known: '
-                     f'{", ".join(list(CONTROLLERS) + ["floor"])}')
+                     f'{", ".join(list(CONTROLLERS) + ["l1", "floor"])}')
 
 
 def _tv(x, t):

@@ -45,7 +45,9 @@ Decisions where the paper is silent (each documented in the README):
   (command variation 8 x the kinematic command's).
 
 Modes: ``mrac`` (the adaptive scheme), ``fixed`` (``theta_c = theta_c^0(theta0, w)``, no
-adaptation: a non-adaptive model-following controller), ``kinematic`` (``u_ref = u_c``).
+adaptation: a non-adaptive model-following controller), ``kinematic`` (``u_ref = u_c``), ``l1``
+(L1 adaptive control, Hovakimyan & Cao 2010: :mod:`kobuki_mrac.core.l1`; the same reference
+model, estimator, limits and hedging).
 """
 
 from collections import deque
@@ -57,13 +59,14 @@ from typing import NamedTuple
 import numpy as np
 
 from kobuki_mrac.core.fields import documented
+from kobuki_mrac.core.l1 import L1Gains, L1Law
 from kobuki_mrac.core.model import accel_limit, KobukiLimits, saturate, Theta, zoh_ideal_tuple
 from kobuki_mrac.core.rls import make_estimator, RlsGains
 
 __all__ = ['MODES', 'MracGains', 'CompensatorOutput', 'MracCompensator', 'lyapunov_p',
            'PAPER_GAINS']
 
-MODES = ('mrac', 'fixed', 'kinematic')
+MODES = ('mrac', 'fixed', 'kinematic', 'l1')
 
 
 def _pair(val, name):
@@ -284,7 +287,7 @@ class MracCompensator:
     theta0 : Theta
         Initial model estimate (also the model of the ``fixed`` mode).
     mode : str
-        ``mrac``, ``fixed`` or ``kinematic``.
+        ``mrac``, ``fixed``, ``kinematic`` or ``l1``.
     gains : MracGains, optional
         Adaptation gains.
     rls : RlsGains, optional
@@ -302,11 +305,13 @@ class MracCompensator:
         bias), and the int16 command encoding makes a small ``w`` beside a ``v`` at least
         ``v / 32.767`` rad/s (its radius saturation). The estimator is told the zero that was
         sent; the reference model follows the zero request.
+    l1 : L1Gains, optional
+        Settings of the ``l1`` mode (:mod:`kobuki_mrac.core.l1`).
 
     """
 
     def __init__(self, theta0, mode='mrac', gains=None, rls=None, limits=None, dt=0.02,
-                 excitation_every=25, hold_unrequested=False):
+                 excitation_every=25, hold_unrequested=False, l1=None):
         if mode not in MODES:
             raise ValueError(f'unknown mode {mode!r}; known: {", ".join(MODES)}')
         if not (math.isfinite(dt) and dt > 0.0):
@@ -318,6 +323,7 @@ class MracCompensator:
         self.rls = make_estimator(theta0, dt, rls if rls is not None else RlsGains())
         self.excitation_every = int(excitation_every)
         self.hold_unrequested = bool(hold_unrequested)
+        self.l1 = L1Law(l1 if l1 is not None else L1Gains(), self.dt)
         self.set_gains(gains if gains is not None else MracGains())
         self.reset()
 
@@ -341,6 +347,18 @@ class MracCompensator:
         self._g = tuple((1.0 - p) * b / a for p, a, b in zip(self._phi, gains.a_m, gains.b_m_eff))
         # hand-off of the steady correction to the base's integral: a high-pass on u_ref - u_c
         self._handoff = math.exp(-self.dt / gains.handoff) if gains.handoff > 0.0 else None
+
+    def set_l1_gains(self, l1_gains):
+        """
+        Apply new settings of the ``l1`` mode while running (the estimate is kept).
+
+        Parameters
+        ----------
+        l1_gains : L1Gains
+            New settings.
+
+        """
+        self.l1.set_gains(l1_gains)
 
     def set_rls_gains(self, rls_gains):
         """
@@ -405,6 +423,8 @@ class MracCompensator:
         self._hist = deque(maxlen=1 + self._delay_max())
         self._u_sent = (0.0, 0.0)
         self._handoff_lp = [0.0, 0.0]  # low-pass of the correction (what the base took over)
+        self._sat_run = 0  # consecutive saturated commands
+        self.l1.reset()
         # no regression sample across the gap (the previous sample may be seconds old)
         self.rls.interrupt()
 
@@ -502,16 +522,24 @@ class MracCompensator:
         isfinite = math.isfinite
         if not (isfinite(v) and isfinite(w) and isfinite(vc) and isfinite(wc)):
             raise ValueError('non-finite input to the compensator')
-        adapt = self.mode == 'mrac' and not self._frozen
-        if adapt and self._last is not None:
+        mode = self.mode
+        l1 = mode == 'l1'
+        uses_rls = mode == 'mrac' or (l1 and self.l1.gains.nominal == 'rls')
+        adapt = uses_rls and not self._frozen
+        # the l1 mode's nominal model learns nothing while the command saturates (a stall
+        # would teach it a 5 s time constant; the MRAC has the supervisor for that)
+        if adapt and self._last is not None and not (
+                l1 and self._sat_run and self._sat_run * self.dt >= self.l1.gains.freeze_after):
             self.rls.update(t, (v, w), self._u_sent)
         rls_t = self.rls.theta_tuple
         fb = self._fallback
         if fb is not None:
             th = fb
         else:
-            th = rls_t if (self.mode == 'mrac' and g.indirect) else self._theta0_t
-        direct = self.mode == 'mrac' and fb is None and not self._pass_through
+            th = rls_t if ((mode == 'mrac' and g.indirect) or (l1 and uses_rls)) \
+                else self._theta0_t
+        direct = mode == 'mrac' and fb is None and not self._pass_through
+        l1 = l1 and fb is None and not self._pass_through
         vm, wm = self.x_m
         e1, e2 = v - vm, w - wm
         adapting = False
@@ -551,11 +579,33 @@ class MracCompensator:
         else:
             du1, du2 = vc - self._last[1][0], wc - self._last[1][1]
         c1, c2 = self._ff
-        theta_c, beta1, beta2 = zoh_ideal_tuple(th, g.a_m, g.b_m_eff, w, self.dt)
         passing = self.mode == 'kinematic' or self._pass_through
+        if mode == 'l1':  # its own feedforward weight, in the law and the reference model
+            c1, c2 = self.l1.gains.feedforward
+        if l1:
+            # nominal part on the reference model's state (no measured velocity in it), the
+            # uncertainty estimate from the last period through the low-pass C (core.l1)
+            # the linear part of the model only: the coupling terms are in sigma (a nominal
+            # coupling the predictor does not have would bias the steady state by it)
+            theta_c, beta1, beta2 = zoh_ideal_tuple(th, g.a_m, g.b_m_eff, 0.0, self.dt)
+            if not self._frozen and self._last is not None and len(hist) >= lag:
+                adapting = self.l1.adapt((v, w), self._last[0], hist[-lag][2], th)
+            eta1, eta2 = self.l1.filtered()
+            m1, _, _, m4, l1_, _, _, l4 = theta_c
+            u1 = m1 * vc - l1_ * vm + c1 * du1 / beta1 - eta1
+            u2 = m4 * wc - l4 * wm + c2 * du2 / beta2 - eta2
+            if self.hold_unrequested:
+                if vc == 0.0:
+                    u1 = 0.0
+                    self.l1.eta[0] = 0.0
+                if wc == 0.0:
+                    u2 = 0.0
+                    self.l1.eta[1] = 0.0
+        else:
+            theta_c, beta1, beta2 = zoh_ideal_tuple(th, g.a_m, g.b_m_eff, w, self.dt)
         if passing:
             u1, u2 = vc, wc
-        else:
+        elif not l1:
             if direct:
                 m1, m2, m3, m4, l1, l2, l3, l4 = map(operator.add, theta_c, d)
             else:
@@ -589,7 +639,13 @@ class MracCompensator:
         lim = self.limits
         if lim.a_max is not None or lim.a_min is not None or lim.alpha_max is not None \
                 or lim.alpha_min is not None:
-            s1, s2 = accel_limit(u1, u2, self._u_sent[0], self._u_sent[1], lim, self.dt)
+            if l1:
+                # into the velocity limits first: a rate-limited step from a command at its
+                # bound must not be scaled back by more than the rate limit allows
+                q1, q2, _ = saturate(u1, u2, lim)
+            else:
+                q1, q2 = u1, u2
+            s1, s2 = accel_limit(q1, q2, self._u_sent[0], self._u_sent[1], lim, self.dt)
         else:
             s1, s2 = u1, u2
         s1, s2, scale = saturate(s1, s2, lim)
@@ -602,11 +658,12 @@ class MracCompensator:
             h1, h2 = beta1 * (s1 - u1) / g1, beta2 * (s2 - u2) / g2
         self.x_m = [p1 * vm + g1 * (vc + h1) + c1 * du1,
                     p2 * wm + g2 * (wc + h2) + c2 * du2]
+        self._sat_run = self._sat_run + 1 if saturated else 0
         self._last = ((v, w), (vc, wc), (s1, s2), saturated)
         self._hist.append(self._last)
         self._u_sent = (s1, s2)
         self._k += 1
         if self.excitation_every > 0 and self._k % self.excitation_every == 0:
             self._exc = self.rls.excitation()
-        return CompensatorOutput(s1, s2, vm, wm, rls_t if self.mode == 'mrac' else self._theta0_t,
+        return CompensatorOutput(s1, s2, vm, wm, rls_t if uses_rls else self._theta0_t,
                                  theta_c, saturated, adapting, self._exc)

@@ -147,7 +147,8 @@ class SimConfig:
     Attributes
     ----------
     controller : str
-        Compensator: ``mrac``, ``fixed``, ``kinematic`` (the modes of core.mrac) or ``martins``
+        Compensator: ``mrac``, ``fixed``, ``kinematic``, ``l1`` (the modes of core.mrac) or
+        ``martins``
         (core.martins, the literature baseline; its ``theta_c`` columns are NaN).
     kinematic : str
         Kinematic controller: ``tangent`` (the paper's) or ``dfl``.
@@ -161,8 +162,9 @@ class SimConfig:
         A base that follows its command at once (the "floor" reference).
     plant : str or None
         ``wheels`` or ``theta``; None: the scenario's (``Scenario.plant``).
-    mrac_gains, rls_gains, kinematic_gains, dfl_gains, martins_gains : optional
-        Overrides of the default gains.
+    mrac_gains, rls_gains, kinematic_gains, dfl_gains, martins_gains, l1_gains : optional
+        Overrides of the default gains (``l1_gains``: :class:`kobuki_mrac.core.l1.L1Gains` of
+        the ``l1`` mode).
     substeps : int
         RK4 substeps of the plant per period.
 
@@ -181,6 +183,7 @@ class SimConfig:
     dfl_gains: object = None
     martins_gains: object = None
     substeps: int = 2
+    l1_gains: object = None
 
     def __post_init__(self):
         if self.controller not in CONTROLLERS:
@@ -320,7 +323,7 @@ def simulate(scenario, config=None, supervisor=None):
         comp = MracCompensator(sc.theta0, 'kinematic' if cfg.perfect_plant else cfg.controller,
                                cfg.mrac_gains if cfg.mrac_gains is not None else sc.mrac_gains,
                                cfg.rls_gains if cfg.rls_gains is not None else sc.rls_gains,
-                               sc.limits, dt)
+                               sc.limits, dt, l1=cfg.l1_gains)
     step = ControlStep(kin, comp, supervisor)
     step.reset((s0[3], s0[4]), s0[:3])
     rows = []   # the rows one after the other, in the order of TRACE_COLUMNS

@@ -51,6 +51,7 @@ from kobuki_mrac.app.supervisor import SupervisorParams
 from kobuki_mrac.core.base import BaseEffects, StepDisturbance, ThetaChange
 from kobuki_mrac.core.dfl import DflGains, VELOCITY_SOURCES
 from kobuki_mrac.core.kinematic import KinematicGains
+from kobuki_mrac.core.l1 import L1Gains, NOMINALS
 from kobuki_mrac.core.model import KobukiLimits, Theta, theta_set
 from kobuki_mrac.core.mrac import MODES, MracGains
 from kobuki_mrac.core.rls import RlsGains
@@ -59,8 +60,8 @@ from kobuki_mrac.core.trajectory import make_trajectory, TRAJECTORY_TYPES
 from kobuki_mrac.core.wheels import FLOORS, PID_PRESETS, WheelPlant
 from kobuki_mrac.nodes.parameters import dataclass_specs, Spec
 from kobuki_mrac.presets import (build_wheel_plant, DRIVER_COMMAND_TIMEOUT, effects_parameters,
-                                 gains_from_parameters, limits_parameters, shape_fields,
-                                 wheel_plant_parameters)
+                                 gains_from_parameters, l1_from_parameters, limits_parameters,
+                                 shape_fields, wheel_plant_parameters)
 
 __all__ = ['DEFAULT_PERIOD', 'DEFAULT_TRAJECTORY',
            'limits_specs', 'build_limits', 'trajectory_kind_spec', 'trajectory_specs',
@@ -320,8 +321,9 @@ def mrac_specs():
     g = MracGains()
     specs = [
         Spec('mode', 'mrac', 'Compensator: adaptive (mrac), fixed model following with the '
-             'initial estimate (fixed), or pass u_c through (kinematic). Switching restarts the '
-             'reference model from the measured velocity.', choices=MODES),
+             'initial estimate (fixed), pass u_c through (kinematic), or L1 adaptive control '
+             '(l1, settings l1.*). Switching restarts the reference model from the measured '
+             'velocity.', choices=MODES),
         _stamped_spec('Publish'),
         Spec('frame_id', 'base_footprint', 'header.frame_id of every TwistStamped command, '
              'the zeros of the watchdog and of the shutdown included.', read_only=True),
@@ -331,6 +333,8 @@ def mrac_specs():
     ]
     specs += dataclass_specs('mrac', g, values={'b_m': (0.0, 0.0)} if g.b_m is None else None)
     specs += dataclass_specs('rls', RlsGains())
+    specs += [sp._replace(choices=NOMINALS) if sp.name == 'l1.nominal' else sp
+              for sp in dataclass_specs('l1', L1Gains())]
     specs += dataclass_specs('supervisor', SupervisorParams())
     specs += [
         Spec('input_timeout', 0.3, 'Watchdog: when u_c or odom has not arrived for this long '
@@ -357,7 +361,7 @@ def build_mrac(values):
     theta0 = Theta.from_array(values['theta0'])
     return MracConfig(values['mode'], theta0, gains, rls, build_limits(values),
                       values['control_period'], values['input_timeout'], build_guard(values),
-                      values['input.suspect_hold'], supervisor)
+                      values['input.suspect_hold'], supervisor, l1_from_parameters(values))
 
 
 # --------------------------------------------------------------------------- fake base
