@@ -187,6 +187,23 @@ def test_gain_transfer_structure(small_run):
                t['mrac']['tv_w'] / t['kinematic']['tv_w']) <= 2.8
 
 
+def test_robustness_rows_carry_both_adaptive_modes():
+    """Every member of the family is run with the MRAC (judged) and the L1 mode (reported)."""
+    from kobuki_mrac.bench.report import markdown_report
+    from kobuki_mrac.bench.robustness import run_robustness
+    rows = run_robustness(duration=6.0)
+    assert len(rows) == 15
+    for r in rows:
+        for key, pre in (('mrac', ''), ('l1', 'l1_')):
+            assert _finite(r[key]['rms']) and r[key]['within_limits']
+            tv = r[f'{pre}tv_ratio']
+            assert len(tv) == 2 and all(_finite(x) for x in tv)
+            assert isinstance(r[f'{pre}ok'], bool)
+    from kobuki_mrac.bench.machine import machine_info
+    text = markdown_report({'machine': machine_info(), 'quick': True, 'robustness': rows})
+    assert 'L1 TV ratio v / w' in text and text.count('\n| ') >= 16
+
+
 def test_compute_structure(small_run):
     """The timed steps are counted and their statistics are finite and ordered."""
     _, res = small_run

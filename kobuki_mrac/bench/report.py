@@ -113,13 +113,18 @@ def markdown_report(results):
                      'all of them at once; the controller is the same default everywhere. A '
                      f'member passes when the MRAC is not worse than kinematic only and its '
                      f'command variation is <= {TARGETS["tv_ratio"]:g} x the kinematic-only '
-                     "command's.\n")
+                     "command's. The L1 mode is measured the same way beside it (reported, not "
+                     'judged).\n')
         parts.append(md_table(['member', 'kinematic [mm]', 'MRAC [mm]', 'MRAC / kinematic',
-                               'TV ratio v', 'TV ratio w', 'fallbacks', 'status'], [
+                               'TV ratio v', 'TV ratio w', 'fallbacks', 'status',
+                               'L1 [mm]', 'L1 TV ratio v / w', 'L1 status'], [
             (r['member'], mm(r['kinematic']['rms'], 2), mm(r['mrac']['rms'], 2),
              fmt(r['mrac']['rms'] / r['kinematic']['rms'], 3), fmt(r['tv_ratio'][0], 2),
              fmt(r['tv_ratio'][1], 2), r['mrac']['fallbacks'],
-             'PASS' if r['ok'] else 'MISS') for r in rob]))
+             'PASS' if r['ok'] else 'MISS') + (
+                (mm(r['l1']['rms'], 2), f'{fmt(r["l1_tv_ratio"][0], 2)} / '
+                 f'{fmt(r["l1_tv_ratio"][1], 2)}', 'pass' if r['l1_ok'] else 'miss')
+                if 'l1' in r else ('', '', '')) for r in rob]))
     for mc in (results.get('montecarlo_wheels'), results.get('montecarlo')):
         if not mc:
             continue

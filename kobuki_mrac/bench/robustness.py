@@ -37,10 +37,11 @@ def run_robustness(seed=0, log=None, duration=None):
     Returns
     -------
     list of dict
-        Per member: ``member``, ``kinematic`` and ``mrac`` row metrics (odometry RMS, command
-        variation, ...), ``tv_ratio`` (v, w: MRAC over kinematic), ``ok`` (no chatter: both
-        ratios <= ``TARGETS['tv_ratio']`` of :mod:`kobuki_mrac.bench.targets`, and RMS <=
-        kinematic).
+        Per member: ``member``, ``kinematic``, ``mrac`` and ``l1`` row metrics (odometry RMS,
+        command variation, ...), ``tv_ratio`` (v, w: MRAC over kinematic), ``ok`` (no chatter:
+        both ratios <= ``TARGETS['tv_ratio']`` of :mod:`kobuki_mrac.bench.targets`, and RMS <=
+        kinematic); ``l1_tv_ratio`` and ``l1_ok`` the same for the L1 mode (reported, not
+        judged: the MRAC is the default).
 
     """
     out = []
@@ -49,12 +50,16 @@ def run_robustness(seed=0, log=None, duration=None):
                                                      duration)
         kin = row_metrics(simulate_controller(sc, 'kinematic', seed, duration), window,
                           sc.limits)
-        ours = row_metrics(simulate_controller(sc, 'mrac', seed, duration), window, sc.limits)
-        ratio = (ours['tv_v'] / max(kin['tv_v'], 1e-9), ours['tv_w'] / max(kin['tv_w'], 1e-9))
-        ok = ours['rms'] <= kin['rms'] and max(ratio) <= TARGETS['tv_ratio'] \
-            and ours['finite'] and ours['within_limits']
-        out.append({'member': label, 'kinematic': kin, 'mrac': ours, 'tv_ratio': list(ratio),
-                    'ok': bool(ok)})
+        row = {'member': label, 'kinematic': kin}
+        for key in ('mrac', 'l1'):
+            m = row_metrics(simulate_controller(sc, key, seed, duration), window, sc.limits)
+            ratio = (m['tv_v'] / max(kin['tv_v'], 1e-9), m['tv_w'] / max(kin['tv_w'], 1e-9))
+            ok = m['rms'] <= kin['rms'] and max(ratio) <= TARGETS['tv_ratio'] \
+                and m['finite'] and m['within_limits']
+            pre = '' if key == 'mrac' else 'l1_'
+            row.update({key: m, f'{pre}tv_ratio': list(ratio), f'{pre}ok': bool(ok)})
+        out.append(row)
+        ours, ratio = row['mrac'], row['tv_ratio']
         if log:
             log(f'robustness {label}: MRAC {ours["rms"] * 1e3:.2f} mm vs kinematic '
                 f'{kin["rms"] * 1e3:.2f} mm, command variation {ratio[0]:.2f} x / '

@@ -41,6 +41,7 @@ CONTROLLERS = {
     'mrac_robot': 'MRAC, robot file',
     'mrac_dfl': 'MRAC + DFL law',
     'martins': 'Martins et al. 2008',
+    'l1': 'L1 adaptive (mode l1)',
 }
 #: below this both RMS values are numerically zero [m]
 ZERO_RMS = 1e-6
@@ -90,9 +91,9 @@ def simulate_controller(scenario, controller, seed=0, duration=None, plant=None)
     scenario : Scenario
         What to run.
     controller : str
-        A key of :data:`CONTROLLERS`, ``l1`` (the L1 mode, default settings, unsupervised:
-        not in the default sections) or ``floor`` (tangent law, perfect base); ``mrac_robot``
-        is the MRAC with the settings of :data:`ROBOT_FILE`.
+        A key of :data:`CONTROLLERS` (``l1``: the L1 mode with its default settings, without
+        the supervisor, which watches the MRAC's adaptation), or ``floor`` (tangent law,
+        perfect base); ``mrac_robot`` is the MRAC with the settings of :data:`ROBOT_FILE`.
     seed : int
         Seed of the base's noise.
     duration : float, optional
@@ -125,7 +126,7 @@ def simulate_controller(scenario, controller, seed=0, duration=None, plant=None)
         return simulate(scenario, SimConfig(controller=controller, duration=duration,
                                             seed=seed, plant=plant))
     raise ValueError(f'unknown controller {controller!r}; known: '
-                     f'{", ".join(list(CONTROLLERS) + ["l1", "floor"])}')
+                     f'{", ".join(list(CONTROLLERS) + ["floor"])}')
 
 
 def _tv(x, t):
