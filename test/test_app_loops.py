@@ -96,6 +96,40 @@ class _Comp:
         return zeros_per_step(self.cmds, k0, k1)
 
 
+def test_compensator_loop_publish_hook_gives_the_same_commands_and_items():
+    # the node publishes each command the moment it is decided (publish=...): the same commands
+    # in the same order, the other items and the state as when they are returned
+    sent = []
+    loops = [CompensatorLoop(mrac_config(), Counters()),
+             CompensatorLoop(mrac_config(), Counters(), publish=sent.append)]
+    got = [[], []]
+    for k in range(1, 400):
+        s = k * PERIOD
+        gap = 150 <= k < 190  # odometry stale: watchdog, zeros, resume
+        bad = k in (60, 61, 250)  # a broken u_c: zero and a suspect hold
+        for lp, out in zip(loops, got):
+            if k % 4 == 0:
+                out.append(lp.watchdog(s))
+            if lp.stale_since is not None:
+                out.append(lp.zero_tick(s))
+            if not gap:
+                out.append(lp.odometry(odom(s, v=0.2 + 0.001 * (k % 7), w=0.1), s))
+            out.append(lp.command(True, s, 'base_footprint', math.inf if bad else 0.25,
+                                  0.1 + 0.01 * math.sin(k / 9), s))
+    plain, hooked = loops
+    returned = [c for items in got[0] for c in items if isinstance(c, Command)]
+    assert len(returned) > 380 and returned == sent
+    assert sum((c.v, c.w) == (0.0, 0.0) for c in sent) > 40  # watchdog and broken-u_c zeros
+    assert sum(isinstance(x, Telemetry) for items in got[1] for x in items) > 300
+    assert not any(isinstance(c, Command) for items in got[1] for c in items)
+    assert [[x for x in items if not isinstance(x, Command)] for items in got[0]] == got[1]
+    assert dict(plain.counters) == dict(hooked.counters)
+    assert list(plain.counters) == list(hooked.counters)  # the diagnostics' order too
+    assert plain.last_output == hooked.last_output
+    assert plain.compensator.rls.theta_tuple == hooked.compensator.rls.theta_tuple
+    assert plain.supervisor.state == hooked.supervisor.state
+
+
 @pytest.mark.parametrize('missing', ['u_c', 'odom'])
 def test_compensator_loop_zero_at_the_control_rate_while_stale_then_resume(missing):
     h = _Comp()

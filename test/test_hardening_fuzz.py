@@ -128,6 +128,9 @@ class _Recorder:
         self.values = []
 
     def publish(self, msg):
+        if isinstance(msg, bytes):  # the nodes publish serialized bytes (cdr.CdrWriter)
+            from rclpy.serialization import deserialize_message
+            msg = deserialize_message(msg, self._pub.msg_type)
         t = msg.twist if hasattr(msg, 'twist') else msg
         self.values.append((t.linear.x, t.angular.z))
         self._pub.publish(msg)

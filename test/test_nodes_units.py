@@ -277,6 +277,58 @@ def test_serialized_vectors_and_arrays_read_as_the_messages():
         assert cdr.vector3_stamped_values_cdr(bad) is None
 
 
+@pytest.mark.ros
+def test_writers_pack_the_messages_the_nodes_set():
+    # the nodes publish the serialized bytes (cdr.CdrWriter): the length rclpy serializes and
+    # the same message read back, every value; what is not packed goes out as the message
+    from geometry_msgs.msg import Twist, TwistStamped, Vector3Stamped
+    from rclpy.serialization import deserialize_message, serialize_message
+    from std_msgs.msg import Float64MultiArray
+
+    from kobuki_mrac.nodes import cdr
+    from kobuki_mrac.nodes import convert as c
+    nan, inf = float('nan'), float('inf')
+    stamps = [1_797_033_831_906_454_480, 0, 20_000_000, -1, 2_147_483_647_999_999_999]
+    values = [(0.25, -1.5, 3.0), (nan, inf, -0.0), (-5e-324, 1e300, -inf), (1, 2, 3)]
+    writers = (cdr.twist_stamped_writer(), cdr.vector3_stamped_writer(), cdr.twist_writer())
+    assert all(w.raw for w in writers)
+    stamped, vector, bare = writers
+
+    def same(data, msg):
+        assert data.__class__ is bytes
+        assert len(data) == len(serialize_message(msg))
+        assert repr(deserialize_message(data, type(msg))) == repr(msg)
+
+    for frame in ('base_footprint', '', 'a', 'ab', 'abc', 'abcd', 'x' * 301):
+        for ns in stamps:
+            for x, y, z in values:
+                same(stamped(ns, frame, x, z), c.twist_stamped_message(ns, frame, x, z))
+                same(vector(ns, frame, x, y, z), c.vector3_stamped(ns, frame, x, y, z))
+    for x, _, z in values:
+        same(bare(x, z), c.twist_message(x, z))
+    assert stamped.fallbacks == vector.fallbacks == bare.fallbacks == 0
+    for frame in ('m\u00e4p', 'a\x00b'):  # not plain ASCII: the message, set as before
+        m = stamped(5, frame, 1.0, 2.0)
+        assert isinstance(m, TwistStamped) and m == c.twist_stamped_message(5, frame, 1.0, 2.0)
+        m = vector(5, frame, 1.0, 2.0, 3.0)
+        assert isinstance(m, Vector3Stamped) and m == c.vector3_stamped(5, frame, 1.0, 2.0, 3.0)
+    assert stamped.fallbacks == vector.fallbacks == 2
+    far = stamped(2 ** 31 * 1_000_000_000, 'odom', 0.0, 0.0)  # beyond int32 seconds
+    assert isinstance(far, TwistStamped) and far.header.stamp.sec == 2 ** 31  # as it was
+    assert isinstance(bare('1.5', 0.0), Twist)  # what struct does not pack, as the message did
+    for label, names in (('theta_hat', [f'theta{k}' for k in range(1, 7)]),
+                         ('status', ['saturated', 'adapting', 'frozen', 'excitation_v',
+                                     'excitation_w']), ('x', ['a']), ('e', []), ('ab', ['c'] * 3)):
+        arr = cdr.array_writer(label, names)
+        assert arr.raw
+        for vals in ([0.5 * k for k in range(len(names))], [nan] * len(names),
+                     [-0.0, inf, 5e-324, 1.0, 2.0, 3.0, 4.0, 5.0][:len(names)]):
+            same(arr(vals), c.labelled_array(label, names, vals))
+        with pytest.raises(ValueError):  # as set_array_data
+            arr([0.0] * (len(names) + 1))
+    assert isinstance(cdr.array_writer('x', ['a'])(['2']), Float64MultiArray)
+
+
 def test_timeline_pause_resume_is_continuous():
     from kobuki_mrac.app.schedule import Timeline
     period = 20_000_000

@@ -125,13 +125,19 @@ class CompensatorLoop:
         The node's counters (shared: the node's throttled logging counts its lines there).
     requests : kobuki_mrac.app.velocity_request.RequestHolder, optional
         The held velocity requests: ``velocity`` input mode; None: ``paired``.
+    publish : callable, optional
+        Called with each :class:`Command` the moment it is decided, instead of returning it
+        with the other items: a node publishes the base command before the rest of the period
+        (the adaptation supervisor, the telemetry) is done. The commands and their order are
+        the same either way.
 
     """
 
-    def __init__(self, config, counters, requests=None):
+    def __init__(self, config, counters, requests=None, publish=None):
         cfg = self.config = config
         self.counters = counters
         self.requests = requests
+        self._publish = publish
         # behind a velocity source a channel requested at zero is not driven (MracCompensator)
         self.compensator = MracCompensator(cfg.theta0, cfg.mode, cfg.gains, cfg.rls,
                                            cfg.limits, cfg.dt,
@@ -381,17 +387,18 @@ class CompensatorLoop:
             self._suspect(now, 'compensator failure')
             self._zero(stamp)
             return
-        st = self.supervisor.update(ns_to_sec(stamp), u_c, out, comp)
-        if st.changed:
-            text = (f'adaptation supervisor: {st.state}'
-                    + (f' ({", ".join(st.reasons)})' if st.reasons else ''))
-            self._log(WARN if st.state in ('fixed', 'pass_through') else INFO, text)
         self.last_output = out
         self._n_updates += 1
         self._n_adapting += int(out.adapting)
         if out.saturated:
             self.counters.bump('saturated')
+        # the command first: the supervisor acts on the compensator for the next period only
         self._command(stamp, out.v_cmd, out.w_cmd)
+        st = self.supervisor.update(ns_to_sec(stamp), u_c, out, comp)
+        if st.changed:
+            text = (f'adaptation supervisor: {st.state}'
+                    + (f' ({", ".join(st.reasons)})' if st.reasons else ''))
+            self._log(WARN if st.state in ('fixed', 'pass_through') else INFO, text)
         exc_v, exc_w = out.excitation
         self._out.append(Telemetry(stamp, frame, out, (
             float(out.saturated), float(out.adapting), float(comp.frozen), exc_v, exc_w)))
@@ -408,7 +415,10 @@ class CompensatorLoop:
                       'bad_command')
             v, w = 0.0, 0.0
             self._needs_resume = True
-        self._out.append(Command(stamp, v, w))
+        if self._publish is None:
+            self._out.append(Command(stamp, v, w))
+        else:
+            self._publish(Command(stamp, v, w))
         self.counters.bump('commands')
 
     def stop_command(self, now_ns):

@@ -266,8 +266,10 @@ def _check_pose(gate, cfg, valid_stamp, stamp_ns, frame_id, child_frame_id, x, y
     if child_frame_id is not None and cfg.base_frame and child_frame_id != cfg.base_frame:
         return _reject(WRONG_FRAME, f'child_frame_id {child_frame_id!r}, expected '
                        f'{cfg.base_frame!r}')
-    values = (x, y, yaw, v, w) + tuple(quat)
-    if not all(math.isfinite(z) for z in values):
+    isfinite = math.isfinite
+    qx, qy, qz, qw = quat
+    if not (isfinite(x) and isfinite(y) and isfinite(yaw) and isfinite(v) and isfinite(w)
+            and isfinite(qx) and isfinite(qy) and isfinite(qz) and isfinite(qw)):
         return _reject(NON_FINITE, 'nan or inf in the pose or twist')
     if abs(x) > cfg.max_position or abs(y) > cfg.max_position:
         return _reject(OUT_OF_RANGE, f'position ({x:.6g}, {y:.6g}) beyond '
@@ -275,7 +277,7 @@ def _check_pose(gate, cfg, valid_stamp, stamp_ns, frame_id, child_frame_id, x, y
     if abs(v) > cfg.max_speed or abs(w) > cfg.max_yaw_rate:
         return _reject(OUT_OF_RANGE, f'twist ({v:.6g}, {w:.6g}) beyond input.max_speed '
                        f'{cfg.max_speed:g} m/s or input.max_yaw_rate {cfg.max_yaw_rate:g} rad/s')
-    norm = math.sqrt(sum(q * q for q in quat))
+    norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)  # the order of sum(): same bits
     if abs(norm - 1.0) > _NORM_TOL:
         return _reject(BAD_ORIENTATION, f'quaternion norm {norm:.6g}, not 1')
     return gate.check(stamp_ns, now_ns, cfg.future_tolerance)

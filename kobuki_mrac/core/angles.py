@@ -46,6 +46,8 @@ def quaternion_to_yaw(x, y, z, w):
     """
     num = 2.0 * (w * z + x * y)
     den = w * w + x * x - y * y - z * z
+    if num.__class__ is float and den.__class__ is float:  # plain floats: skip np.ndim
+        return math.atan2(num, den)
     if np.ndim(num) == 0 and np.ndim(den) == 0:
         return math.atan2(num, den)
     return np.arctan2(num, den)

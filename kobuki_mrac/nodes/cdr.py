@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-The fields of serialized messages, read without building the Python message.
+The fields of serialized messages, read without building the Python message; and written.
 
 rclpy builds a Python message for every message taken: an ``Odometry`` costs about 70 us (the
 generated classes build every nested message twice, the default and the one converted), a
@@ -23,22 +23,34 @@ encapsulation ``00 01``, what rmw_fastrtps_cpp and rmw_cyclonedds_cpp send on x8
 with ASCII frame names is read directly (about 2 us); anything else (another encoding, a
 non-ASCII or irregular string, a short buffer) is deserialized by rclpy and read from the
 message, so the fields are the same either way (``test_nodes_units`` checks it).
+
+The other way, a node publishes the serialized bytes of its outgoing messages (``publish``
+takes bytes): rclpy converts a ``TwistStamped`` to C and serializes it for about 10 us, where
+packing its few fields here takes about 1 us (:class:`CdrWriter`). The bytes are those
+``serialize_message`` gives, alignment padding zeroed (rclpy leaves whatever was in its buffer
+there; no reader looks at it). Each writer checks itself once against rclpy (same length, reads
+back as the same message) and otherwise, or for anything it does not write directly (a frame
+that is not plain ASCII, a value ``struct`` does not pack), returns the Python message, set as
+before: the message published is the same either way.
 """
 
 import struct
 
 from geometry_msgs.msg import Twist, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import Float64MultiArray
 
-from kobuki_mrac.nodes.convert import (odom_fields, odometry_fields, stamp_to_ns, stamped_twist,
+from kobuki_mrac.nodes.convert import (labelled_array, odom_fields, odometry_fields,
+                                       set_array_data, set_twist, set_twist_stamped,
+                                       set_vector3_stamped, stamp_to_ns, stamped_twist,
                                        twist_stamped_fields, twist_values)
 
 __all__ = ['odometry_fields_cdr', 'stamped_twist_fields_cdr', 'twist_values_cdr',
            'vector3_stamped_values_cdr', 'array_data_cdr', 'RawReader', 'odometry_reader',
            'stamped_twist_reader', 'twist_reader', 'vector3_stamped_reader', 'array_reader',
-           'vector3_stamped_values', 'array_data']
+           'vector3_stamped_values', 'array_data', 'CdrWriter', 'twist_writer',
+           'twist_stamped_writer', 'vector3_stamped_writer', 'array_writer']
 
 _LITTLE_ENDIAN_CDR = b'\x00\x01'  # the encapsulation kind (then two bytes of options)
 _HEADER = struct.Struct('<iII')  # stamp sec, nanosec, length of frame_id (with its NUL)
@@ -49,6 +61,9 @@ _VECTOR3 = struct.Struct('<3d')
 _SIZE_STRIDE = struct.Struct('<II')  # a MultiArrayDimension's size and stride
 _COVARIANCE = 36 * 8
 _PAYLOAD = 4  # CDR aligns relative to the payload, after the encapsulation header
+_ENCAPSULATION = b'\x00\x01\x00\x00'  # little-endian plain CDR, no options
+_STAMP = struct.Struct('<iI')
+_NS = 1_000_000_000
 
 
 def _string(data, o, n):
@@ -284,3 +299,172 @@ def vector3_stamped_reader():
 def array_reader():
     """Return the :class:`RawReader` of ``Float64MultiArray`` -> its values (a tuple)."""
     return RawReader(Float64MultiArray, array_data_cdr, array_data)
+
+
+# ---------------------------------------------------------------------- writers
+
+
+def _pad(n, size):
+    """Return the zero bytes that align payload offset ``n`` to ``size``."""
+    return bytes(-n & (size - 1))
+
+
+def _header_cdr(frame):
+    """
+    Return a header's ``frame_id`` as CDR (length, text, NUL), zero-padded to the next 8 bytes.
+
+    None for a frame not written here (not plain ASCII text).
+    """
+    if frame.__class__ is not str or not frame.isascii() or '\x00' in frame:
+        return None
+    n = len(frame) + 1
+    return _LENGTH.pack(n) + frame.encode('ascii') + b'\x00' + _pad(_STAMP.size + 4 + n, 8)
+
+
+class CdrWriter:
+    """
+    The serialized bytes of one outgoing message type, packed directly (see the module notes).
+
+    Parameters
+    ----------
+    pack : callable
+        ``pack(*args)`` -> the serialized bytes, or None when it does not write these values.
+    fill : callable
+        ``fill(*args)`` -> the Python message set to the same values (rclpy serializes it).
+    checks : sequence of tuple
+        Arguments to check ``pack`` against ``fill`` with, once, here.
+
+    Attributes
+    ----------
+    raw : bool
+        True when the check passed: :meth:`__call__` returns bytes where ``pack`` writes them.
+    fallbacks : int
+        Messages returned as Python messages (not written directly) since the start.
+
+    """
+
+    def __init__(self, pack, fill, checks):
+        self._pack = pack
+        self._fill = fill
+        self.fallbacks = 0
+        self.raw = all(self._agrees(args) for args in checks)
+
+    def _agrees(self, args):
+        try:
+            data = self._pack(*args)
+        except (struct.error, TypeError, ValueError, OverflowError):
+            return False
+        msg = self._fill(*args)
+        return (data is not None and len(data) == len(serialize_message(msg))
+                and data[:4] == _ENCAPSULATION and deserialize_message(data, type(msg)) == msg)
+
+    def __call__(self, *args):
+        """Return what to publish: the serialized bytes, or the Python message."""
+        if self.raw:
+            try:
+                data = self._pack(*args)
+            except (struct.error, TypeError, ValueError, OverflowError):
+                data = None
+            if data is not None:
+                return data
+        self.fallbacks += 1
+        return self._fill(*args)
+
+
+def twist_writer():
+    """
+    Return the :class:`CdrWriter` ``(v, w)`` -> a ``Twist`` (as :func:`.convert.set_twist`).
+
+    The four other components are zero, as in the message the node sets again and again.
+    """
+    msg = Twist()
+
+    def pack(v, w):
+        return _ENCAPSULATION + _TWIST.pack(v, 0.0, 0.0, 0.0, 0.0, w)
+
+    return CdrWriter(pack, lambda v, w: set_twist(msg, v, w), [(0.25, -1.5), (0.0, 0.0)])
+
+
+class _Stamped:
+    """Pack a header, then fixed 8-byte values; the last frame's bytes kept."""
+
+    def __init__(self, values):
+        self._values = values
+        self._frame = None
+        self._frame_cdr = None
+
+    def __call__(self, stamp_ns, frame, *values):
+        if frame != self._frame:
+            head = _header_cdr(frame)
+            if head is None:
+                return None
+            self._frame, self._frame_cdr = frame, head
+        sec, nanosec = divmod(int(stamp_ns), _NS)
+        return (_ENCAPSULATION + _STAMP.pack(sec, nanosec) + self._frame_cdr
+                + self._values.pack(*values))
+
+
+def twist_stamped_writer():
+    """
+    Return the :class:`CdrWriter` ``(stamp_ns, frame, v, w)`` -> a ``TwistStamped``.
+
+    As :func:`.convert.set_twist_stamped` sets it (the four other components zero).
+    """
+    msg = TwistStamped()
+    head = _Stamped(_TWIST)
+
+    def pack(stamp_ns, frame, v, w):
+        return head(stamp_ns, frame, v, 0.0, 0.0, 0.0, 0.0, w)
+
+    def fill(stamp_ns, frame, v, w):
+        return set_twist_stamped(msg, stamp_ns, frame, v, w)
+
+    return CdrWriter(pack, fill, [(1_700_000_000_123_456_789, 'base_footprint', 0.25, -1.5),
+                                  (0, 'map', 0.0, 0.0), (20_000_000, '', 1.0, 2.0)])
+
+
+def vector3_stamped_writer():
+    """
+    Return the :class:`CdrWriter` ``(stamp_ns, frame, x, y, z)`` -> a ``Vector3Stamped``.
+
+    As :func:`.convert.set_vector3_stamped` sets it.
+    """
+    msg = Vector3Stamped()
+    pack = _Stamped(_VECTOR3)
+
+    def fill(stamp_ns, frame, x, y, z):
+        return set_vector3_stamped(msg, stamp_ns, frame, x, y, z)
+
+    return CdrWriter(pack, fill, [(1_700_000_000_123_456_789, 'base_footprint', 0.25, -1.5, 3.0),
+                                  (0, 'map', 0.0, 0.0, 0.0)])
+
+
+def array_writer(label, names):
+    """
+    Return the :class:`CdrWriter` ``(values)`` -> a :func:`.convert.labelled_array` message.
+
+    As :func:`.convert.set_array_data` sets it: the layout (one dimension, ``label:names``) is
+    packed once, the values per message.
+
+    Parameters
+    ----------
+    label : str
+        Name of the vector.
+    names : sequence of str
+        One name per element.
+
+    """
+    n = len(names)
+    msg = labelled_array(label, names, [0.0] * n)
+    text = msg.layout.dim[0].label.encode('utf-8')
+    body = (_LENGTH.pack(1) + _LENGTH.pack(len(text) + 1) + text + b'\x00')
+    body += _pad(len(body), 4)
+    body += _SIZE_STRIDE.pack(n, n) + _LENGTH.pack(msg.layout.data_offset) + _LENGTH.pack(n)
+    prefix = _ENCAPSULATION + body + _pad(len(body), 8)  # aligned even when empty
+    values = struct.Struct(f'<{n}d')
+
+    def pack(data):
+        return prefix + values.pack(*data)
+
+    return CdrWriter(pack, lambda data: set_array_data(msg, data),
+                     [([0.5 + i for i in range(n)],), ([0.0] * n,)])

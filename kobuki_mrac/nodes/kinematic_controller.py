@@ -23,7 +23,8 @@ Topics (relative names):
   is the odometry's stamp and child frame, so the compensator knows which odometry it answers)
   and ``kinematic/tracking_error`` (geometry_msgs/Vector3Stamped: ``x = e1`` along-track [m],
   ``y = e2`` cross-track [m], ``z = e3`` heading error [rad], eq. (4.1), same stamp), and
-  ``/diagnostics`` (1 Hz).
+  ``/diagnostics`` (1 Hz). ``u_c`` goes out first, as serialized bytes packed directly
+  (:class:`kobuki_mrac.nodes.cdr.CdrWriter`: the message rclpy would serialize).
 
 Event driven: exactly one ``u_c`` per odometry message, no timer in the loop. The reference for
 an odometry stamp ``t`` is the reference sample stamped ``t`` or, between samples, the linear
@@ -72,8 +73,7 @@ from kobuki_mrac.nodes import cdr
 from kobuki_mrac.nodes import parameters
 from kobuki_mrac.nodes import params
 from kobuki_mrac.nodes import qos
-from kobuki_mrac.nodes.convert import (diagnostic_array, odometry_fields, set_twist_stamped,
-                                       set_vector3_stamped)
+from kobuki_mrac.nodes.convert import diagnostic_array, odometry_fields
 from kobuki_mrac.nodes.runner import DIAGNOSTIC_LEVELS, run, Throttle, write_log
 
 __all__ = ['KinematicControllerNode', 'main']
@@ -109,9 +109,9 @@ class KinematicControllerNode(Node):
                                       qos.STATE)
         self._diag_pub = qos.publisher(self, DiagnosticArray, topics.DIAGNOSTICS,
                                        qos.DIAGNOSTICS)
-        # one message per publisher, its fields set per period (publish serialises at the call)
-        self._cmd_msg = TwistStamped()
-        self._err_msg = Vector3Stamped()
+        # the serialized bytes of each outgoing message, packed directly (cdr.CdrWriter)
+        self._write_cmd = cdr.twist_stamped_writer()
+        self._write_err = cdr.vector3_stamped_writer()
         # raw: the fields are read from the serialized bytes, no Python message built (cdr.py)
         self._read_odom = cdr.odometry_reader()
         qos.subscription(self, Odometry, topics.REFERENCE, self._on_reference,
@@ -164,11 +164,11 @@ class KinematicControllerNode(Node):
         """Publish and log, in order, what the loop returned."""
         for item in items:
             if isinstance(item, KinematicCommand):
-                self._cmd_pub.publish(set_twist_stamped(self._cmd_msg, item.stamp_ns,
-                                                        item.frame, item.v, item.w))
+                self._cmd_pub.publish(self._write_cmd(item.stamp_ns, item.frame, item.v,
+                                                      item.w))
                 if item.error is not None:
-                    self._err_pub.publish(set_vector3_stamped(self._err_msg, item.stamp_ns,
-                                                              item.frame, *item.error))
+                    self._err_pub.publish(self._write_err(item.stamp_ns, item.frame,
+                                                          *item.error))
             else:
                 write_log(self, self._log, item)
 

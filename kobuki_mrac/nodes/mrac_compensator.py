@@ -57,6 +57,10 @@ reference model restarts from the measured velocity at the next command.
 Safety: every command is checked before it is published (finite and inside the limits); a bad
 one is replaced by zero and counted.
 
+Latency: the command is published the moment the loop decides it, before the adaptation
+supervisor and the telemetry of the period, as serialized bytes packed directly
+(:class:`kobuki_mrac.nodes.cdr.CdrWriter`: the message rclpy would serialize).
+
 The decisions (pairing, input checks, watchdog, holds, resume, diagnostics) are
 :class:`kobuki_mrac.app.compensator_loop.CompensatorLoop`; this node declares the parameters,
 converts the messages and publishes and logs what the loop returns.
@@ -80,9 +84,8 @@ from kobuki_mrac.nodes import cdr
 from kobuki_mrac.nodes import parameters
 from kobuki_mrac.nodes import params
 from kobuki_mrac.nodes import qos
-from kobuki_mrac.nodes.convert import (diagnostic_array, labelled_array, odometry_fields,
-                                       set_array_data, set_twist, set_twist_stamped,
-                                       twist_stamped_fields, twist_values)
+from kobuki_mrac.nodes.convert import (diagnostic_array, odometry_fields, twist_stamped_fields,
+                                       twist_values)
 from kobuki_mrac.nodes.runner import DIAGNOSTIC_LEVELS, run, Throttle, write_log
 
 __all__ = ['MracCompensatorNode', 'main', 'STATUS_NAMES']
@@ -120,7 +123,9 @@ class MracCompensatorNode(Node):
         velocity_mode = dropin['input_mode'] == VELOCITY
         requests = (RequestHolder(RequestPolicy(dropin['request_timeout'], cfg.limits))
                     if velocity_mode else None)
-        self.loop = CompensatorLoop(cfg, self.counters, requests)
+        # the base command is published the moment the loop decides it (the rest of the period
+        # after it)
+        self.loop = CompensatorLoop(cfg, self.counters, requests, self._publish_command)
         self._frame = self._params.values['frame_id']
         self._log = Throttle(self, self.counters, _THROTTLE)
 
@@ -136,13 +141,12 @@ class MracCompensatorNode(Node):
                                          qos.STATE)
         self._diag_pub = qos.publisher(self, DiagnosticArray, topics.DIAGNOSTICS,
                                        qos.DIAGNOSTICS)
-        # one message per publisher, its fields set per period (publish serialises at the call)
-        self._cmd_msg = TwistStamped() if self._stamped else Twist()
-        self._model_msg = TwistStamped()
-        self._theta_msg = labelled_array('theta_hat', THETA_NAMES, [0.0] * len(THETA_NAMES))
-        self._theta_c_msg = labelled_array('theta_c', THETA_C_NAMES,
-                                           [0.0] * len(THETA_C_NAMES))
-        self._status_msg = labelled_array('status', STATUS_NAMES, [0.0] * len(STATUS_NAMES))
+        # the serialized bytes of each outgoing message, packed directly (cdr.CdrWriter)
+        self._write_cmd = cdr.twist_stamped_writer() if self._stamped else cdr.twist_writer()
+        self._write_model = cdr.twist_stamped_writer()
+        self._write_theta = cdr.array_writer('theta_hat', THETA_NAMES)
+        self._write_theta_c = cdr.array_writer('theta_c', THETA_C_NAMES)
+        self._write_status = cdr.array_writer('status', STATUS_NAMES)
         # raw: the fields are read from the serialized bytes, no Python message built (cdr.py)
         self._read_odom = cdr.odometry_reader()
         self._read_command = cdr.stamped_twist_reader()
@@ -241,18 +245,16 @@ class MracCompensatorNode(Node):
 
     def _publish_command(self, cmd):
         if self._stamped:  # one frame for every command, zeros included
-            self._cmd_pub.publish(set_twist_stamped(self._cmd_msg, cmd.stamp_ns, self._frame,
-                                                    cmd.v, cmd.w))
+            self._cmd_pub.publish(self._write_cmd(cmd.stamp_ns, self._frame, cmd.v, cmd.w))
         else:
-            self._cmd_pub.publish(set_twist(self._cmd_msg, cmd.v, cmd.w))
+            self._cmd_pub.publish(self._write_cmd(cmd.v, cmd.w))
 
     def _publish_telemetry(self, t):
         out = t.out
-        self._model_pub.publish(set_twist_stamped(self._model_msg, t.stamp_ns, t.frame,
-                                                  out.v_m, out.w_m))
-        self._theta_pub.publish(set_array_data(self._theta_msg, out.theta_hat))
-        self._theta_c_pub.publish(set_array_data(self._theta_c_msg, out.theta_c))
-        self._status_pub.publish(set_array_data(self._status_msg, t.status))
+        self._model_pub.publish(self._write_model(t.stamp_ns, t.frame, out.v_m, out.w_m))
+        self._theta_pub.publish(self._write_theta(out.theta_hat))
+        self._theta_c_pub.publish(self._write_theta_c(out.theta_c))
+        self._status_pub.publish(self._write_status(t.status))
 
     # ------------------------------------------------------------------ watchdog, services
 
