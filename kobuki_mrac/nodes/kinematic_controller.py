@@ -22,8 +22,9 @@ Topics (relative names):
 - publishes ``kinematic/cmd_vel`` (geometry_msgs/TwistStamped, ``u_c = (v_c, w_c)``; the header
   is the odometry's stamp and child frame, so the compensator knows which odometry it answers)
   and ``kinematic/tracking_error`` (geometry_msgs/Vector3Stamped: ``x = e1`` along-track [m],
-  ``y = e2`` cross-track [m], ``z = e3`` heading error [rad], eq. (4.1), same stamp), and
-  ``/diagnostics`` (1 Hz). ``u_c`` goes out first, as serialized bytes packed directly
+  ``y = e2`` cross-track [m], ``z = e3`` heading error [rad], eq. (4.1), same stamp; only
+  while a subscription is matched: the topic is volatile, so no one else would receive it),
+  and ``/diagnostics`` (1 Hz). ``u_c`` goes out first, as serialized bytes packed directly
   (:class:`kobuki_mrac.nodes.cdr.CdrWriter`: the message rclpy would serialize).
 
 Event driven: exactly one ``u_c`` per odometry message, no timer in the loop. The reference for
@@ -166,7 +167,8 @@ class KinematicControllerNode(Node):
             if isinstance(item, KinematicCommand):
                 self._cmd_pub.publish(self._write_cmd(item.stamp_ns, item.frame, item.v,
                                                       item.w))
-                if item.error is not None:
+                # volatile: with no subscription matched, no one would receive it
+                if item.error is not None and self._err_pub.get_subscription_count():
                     self._err_pub.publish(self._write_err(item.stamp_ns, item.frame,
                                                           *item.error))
             else:

@@ -27,7 +27,8 @@ Topics (relative names):
   ``mrac/theta_hat`` (std_msgs/Float64MultiArray, 6 values, layout label
   ``theta_hat:theta1,...,theta6``), ``mrac/theta_c`` (8 values,
   ``theta_c:m1,m2,m3,m4,l1,l2,l3,l4``) and ``mrac/status`` (``status:saturated,adapting,frozen,
-  excitation_v,excitation_w``, flags as 0/1);
+  excitation_v,excitation_w``, flags as 0/1); each only while a subscription is matched (the
+  topics are volatile: no one else would receive them);
 - ``/diagnostics`` (1 Hz): adaptation state, excitation, saturation, watchdog, counters.
 
 The measured velocity for a ``u_c`` stamped ``t`` is the odometry stamped ``t`` (waited for when
@@ -250,11 +251,16 @@ class MracCompensatorNode(Node):
             self._cmd_pub.publish(self._write_cmd(cmd.v, cmd.w))
 
     def _publish_telemetry(self, t):
+        # volatile topics: with no subscription matched, no one would receive them
         out = t.out
-        self._model_pub.publish(self._write_model(t.stamp_ns, t.frame, out.v_m, out.w_m))
-        self._theta_pub.publish(self._write_theta(out.theta_hat))
-        self._theta_c_pub.publish(self._write_theta_c(out.theta_c))
-        self._status_pub.publish(self._write_status(t.status))
+        if self._model_pub.get_subscription_count():
+            self._model_pub.publish(self._write_model(t.stamp_ns, t.frame, out.v_m, out.w_m))
+        if self._theta_pub.get_subscription_count():
+            self._theta_pub.publish(self._write_theta(out.theta_hat))
+        if self._theta_c_pub.get_subscription_count():
+            self._theta_c_pub.publish(self._write_theta_c(out.theta_c))
+        if self._status_pub.get_subscription_count():
+            self._status_pub.publish(self._write_status(t.status))
 
     # ------------------------------------------------------------------ watchdog, services
 
