@@ -310,19 +310,22 @@ def gains_from_parameters(values):
         its default.
 
     """
-    def pick(prefix, cls):
-        kw = {}
-        for f in dataclasses.fields(cls):
-            key = f'{prefix}.{f.name}'
-            if key in values:
-                v = values[key]
-                kw[f.name] = tuple(v) if isinstance(v, list) else v
-        return kw
-    mk = pick('mrac', MracGains)
+    mk = _fields_of(values, 'mrac', MracGains)
     if 'b_m' in mk and len(mk['b_m']) == 2 and all(x == 0.0 for x in mk['b_m']):
         mk['b_m'] = None
-    return MracGains(**mk), RlsGains(**pick('rls', RlsGains)), \
-        SupervisorParams(**pick('supervisor', SupervisorParams))
+    return MracGains(**mk), RlsGains(**_fields_of(values, 'rls', RlsGains)), \
+        SupervisorParams(**_fields_of(values, 'supervisor', SupervisorParams))
+
+
+def _fields_of(values, prefix, cls):
+    """Return the fields of dataclass ``cls`` that ``values`` states as ``prefix.<field>``."""
+    kw = {}
+    for f in dataclasses.fields(cls):
+        key = f'{prefix}.{f.name}'
+        if key in values:
+            v = values[key]
+            kw[f.name] = tuple(v) if isinstance(v, list) else v
+    return kw
 
 
 def l1_from_parameters(values):
@@ -340,13 +343,7 @@ def l1_from_parameters(values):
         A field the values do not state keeps its default.
 
     """
-    kw = {}
-    for f in dataclasses.fields(L1Gains):
-        key = f'l1.{f.name}'
-        if key in values:
-            v = values[key]
-            kw[f.name] = tuple(v) if isinstance(v, list) else v
-    return L1Gains(**kw)
+    return L1Gains(**_fields_of(values, 'l1', L1Gains))
 
 
 def flatten(params, prefix=''):
