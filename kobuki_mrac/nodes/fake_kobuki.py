@@ -191,8 +191,14 @@ class FakeKobuki(Node):
                 self._publish_step()
             self.create_timer(cfg.dt, self._on_tick)
             self.create_timer(1.0, self._publish_diagnostics)
+        if cfg.plant == 'wheels':
+            wp = cfg.wheels
+            plant = (f'wheel plant ({wp.floor.name} floor, payload {wp.payload.mass:g} kg, '
+                     f'battery {wp.battery_voltage:g} V)')
+        else:
+            plant = f'theta plant {[float(x) for x in cfg.theta.as_array()]}'
         self.get_logger().info(
-            f'theta {[float(x) for x in cfg.theta.as_array()]}, effects {cfg.effects.as_dict()}, '
+            f'{plant}, effects {cfg.effects.as_dict()}, '
             f'{"lockstep" if self.lockstep else "free running"} at {1.0 / cfg.dt:.0f} Hz')
 
     # ------------------------------------------------------------------ parameters
