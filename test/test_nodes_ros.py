@@ -143,6 +143,44 @@ def test_mrac_beats_kinematic_only_on_a_pioneer_with_a_payload(ctx):
     assert rms['mrac'] <= 0.041, rms
 
 
+def test_pacer_hands_back_in_a_busy_executor_and_ends_when_done(ctx):
+    # run_chain spins a lockstep run in turns (nodes.runner.Pacer): the executor's own timeout
+    # is not checked while events keep coming (a message loop that never idles here), a turn
+    # still ends within its period, and the spinning ends once the future is done
+    from rclpy.node import Node
+    from rclpy.task import Future
+    from std_msgs.msg import Empty
+
+    from kobuki_mrac.nodes.runner import make_executor, Pacer
+    node = Node('pacer_loop', context=ctx)
+    pub = node.create_publisher(Empty, 'pacer_loop', 10)
+    count = [0]
+
+    def echo(msg):
+        count[0] += 1
+        pub.publish(Empty())
+    node.create_subscription(Empty, 'pacer_loop', echo, 10)
+    ex = make_executor(ctx)
+    ex.add_node(node)
+    done = Future()
+    try:
+        _spin_until(ex, lambda: pub.get_subscription_count() == 1)
+        pacer = Pacer(node, done, 0.05)
+        pub.publish(Empty())
+        for _ in range(3):
+            n, t0 = count[0], time.monotonic()
+            assert not pacer.spin(ex)
+            assert time.monotonic() - t0 < 1.0 and count[0] > n  # busy, and handed back
+        done.set_result(None)
+        t0 = time.monotonic()
+        assert pacer.spin(ex) and time.monotonic() - t0 < 0.01  # done: no more spinning
+        pacer.destroy()
+        assert not list(node.timers)
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+
+
 # ------------------------------------------------------------------ parameters
 
 

@@ -329,6 +329,63 @@ def test_writers_pack_the_messages_the_nodes_set():
     assert isinstance(cdr.array_writer('x', ['a'])(['2']), Float64MultiArray)
 
 
+@pytest.mark.ros
+def test_odometry_and_clock_writers_pack_the_messages_the_nodes_set():
+    # the fake base's odom, ground truth and /clock and the generator's reference go out as
+    # packed bytes: the length rclpy serializes and the same message read back, every value
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import deserialize_message, serialize_message
+    from rosgraph_msgs.msg import Clock
+
+    from kobuki_mrac.nodes import cdr
+    from kobuki_mrac.nodes import convert as c
+    nan, inf = float('nan'), float('inf')
+    stamps = [1_797_033_831_906_454_480, 0, 20_000_000, -1, 2_147_483_647_999_999_999]
+    values = [(0.25, -1.5, 3.0, 0.1, -0.2), (nan, inf, -0.0, -inf, 1e300),
+              (-5e-324, 2.0, -3.1, nan, 0.0), (1, 2, 3, 4, 5)]
+    covariances = [None, (0.001, 0.001, 1e6, 1e6, 1e6, 0.05), (-0.0, nan, inf, 1, 2, 3),
+                   (0.0, nan, inf, 1, 2, 3), [1e-9] * 6]
+    odom, clock = cdr.odometry_writer(), cdr.clock_writer()
+    assert odom.raw and clock.raw
+
+    def same(data, msg):
+        assert data.__class__ is bytes
+        assert len(data) == len(serialize_message(msg))
+        assert repr(deserialize_message(data, type(msg))) == repr(msg)
+
+    frames = ['odom', '', 'a', 'ab', 'abc', 'abcd', 'base_footprint', 'x' * 301]
+    n = 0
+    for i, frame in enumerate(frames):
+        for j, child in enumerate(frames):
+            for k, ns in enumerate(stamps):
+                x, y, yaw, v, w = values[(i + j + k) % len(values)]
+                # the covariances change from one message to the next (the kept bytes follow)
+                pose = covariances[(i + k) % len(covariances)]
+                twist = covariances[(j + 2 * k) % len(covariances)]
+                same(odom(ns, frame, child, x, y, yaw, v, w, pose, twist),
+                     c.odometry_message(ns, frame, child, x, y, yaw, v, w, pose, twist))
+                n += 1
+    assert n > 300 and odom.fallbacks == 0
+    ref = c.OdomSample(0, 1.0, -2.0, 0.5, 0.3, -0.1)  # the generator's: no child frame
+    same(odom(5, 'odom', '', ref.x, ref.y, ref.yaw, ref.v, ref.w),
+         c.reference_message(5, 'odom', ref))
+    for ns in stamps:
+        same(clock(ns), Clock(clock=c.ns_to_stamp(ns)))
+    assert clock.fallbacks == 0
+    # not plain ASCII, beyond int32 seconds, not packed by struct: the message, set as before
+    for frame, child in (('m\u00e4p', 'base'), ('odom', 'a\x00b')):
+        m = odom(5, frame, child, 1.0, 2.0, 0.5, 0.1, 0.2, covariances[1])
+        assert isinstance(m, Odometry)
+        assert m == c.odometry_message(5, frame, child, 1.0, 2.0, 0.5, 0.1, 0.2,
+                                       covariances[1], [0.0] * 6)
+    far = odom(2 ** 31 * 1_000_000_000, 'odom', 'base', 0.0, 0.0, 0.0, 0.0, 0.0)
+    assert isinstance(far, Odometry) and far.header.stamp.sec == 2 ** 31
+    assert isinstance(odom(5, 'odom', 'base', '1.5', 0.0, 0.0, 0.0, 0.0), Odometry)
+    assert odom.fallbacks == 4
+    far = clock(2 ** 31 * 1_000_000_000)
+    assert isinstance(far, Clock) and far.clock.sec == 2 ** 31 and clock.fallbacks == 1
+
+
 def test_timeline_pause_resume_is_continuous():
     from kobuki_mrac.app.schedule import Timeline
     period = 20_000_000

@@ -89,8 +89,8 @@ def ring_node_classes():
     odometry to the kinematic controller, its command to the compensator, the compensator's
     command back to the base), with the chain's QoS (command, and reliable odometry as the chain
     overrides it in lockstep). The base relay counts the rounds, stops after ``warmup +
-    rounds`` and times the last ``rounds`` (``wall_time``, ``time.perf_counter``); ``kick``
-    sends the first message (imports rclpy).
+    rounds`` and times the last ``rounds`` (``wall_time``, ``time.perf_counter``; ``done``, a
+    future, is done then); ``kick`` sends the first message (imports rclpy).
 
     Returns
     -------
@@ -101,6 +101,7 @@ def ring_node_classes():
     from geometry_msgs.msg import TwistStamped
     from nav_msgs.msg import Odometry
     from rclpy.node import Node
+    from rclpy.task import Future
 
     from kobuki_mrac.nodes import qos
     command, odometry = qos.qos_for(qos.COMMAND), qos.qos_for(qos.ODOMETRY)
@@ -115,6 +116,7 @@ def ring_node_classes():
             self.count = 0
             self._t0 = None
             self.wall_time = None
+            self.done = Future()  # done once the last round is in
             self._pub = self.create_publisher(Odometry, 'odom', odometry)
             self.create_subscription(TwistStamped, 'cmd_vel', self._cb, command)
 
@@ -128,6 +130,7 @@ def ring_node_classes():
                 self._t0 = time.perf_counter()
             elif self.count == self.rounds:
                 self.wall_time = time.perf_counter() - self._t0
+                self.done.set_result(self.count)
             if self.count < self.rounds:
                 out = Odometry()
                 out.header = msg.header

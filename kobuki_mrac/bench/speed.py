@@ -67,8 +67,9 @@ def run_ring(rounds, domain, warmup=50, stall=1.0):
 
     The relays (:func:`kobuki_mrac.bench.ros.ring_node_classes`) spin on
     :func:`kobuki_mrac.nodes.runner.make_executor` as :func:`run_chain` spins the lockstep
-    chain (``spin_once`` with a 0.05 s timeout), with the chain's message types and QoS: one
-    round is the physical limit of one lockstep control period.
+    chain (:class:`kobuki_mrac.nodes.runner.Pacer`: the callbacks back to back, in turns of at
+    most 0.05 s), with the chain's message types and QoS: one round is the physical limit of
+    one lockstep control period.
 
     Parameters
     ----------
@@ -90,8 +91,8 @@ def run_ring(rounds, domain, warmup=50, stall=1.0):
     import rclpy
     from rclpy.context import Context
 
-    from kobuki_mrac.nodes.runner import make_executor
     from kobuki_mrac.nodes.chain import wait_connected
+    from kobuki_mrac.nodes.runner import make_executor, Pacer
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     ctx = Context()
     rclpy.init(context=ctx, domain_id=domain)
@@ -107,10 +108,10 @@ def run_ring(rounds, domain, warmup=50, stall=1.0):
         # every publisher matched with its subscription (what wait_connected checks in a chain)
         wait_connected(SimpleNamespace(nodes=nodes, base=None), executor, timeout=30.0)
         stalls = 0
+        pacer = Pacer(base, base.done, 0.05)
         base.kick()
         last, t_last = 0, time.monotonic()
-        while base.count < base.rounds:
-            executor.spin_once(timeout_sec=0.05)
+        while not pacer.spin(executor):
             now = time.monotonic()
             if base.count != last:
                 last, t_last = base.count, now

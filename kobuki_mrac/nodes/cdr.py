@@ -26,31 +26,36 @@ message, so the fields are the same either way (``test_nodes_units`` checks it).
 
 The other way, a node publishes the serialized bytes of its outgoing messages (``publish``
 takes bytes): rclpy converts a ``TwistStamped`` to C and serializes it for about 10 us, where
-packing its few fields here takes about 1 us (:class:`CdrWriter`). The bytes are those
-``serialize_message`` gives, alignment padding zeroed (rclpy leaves whatever was in its buffer
-there; no reader looks at it). Each writer checks itself once against rclpy (same length, reads
-back as the same message) and otherwise, or for anything it does not write directly (a frame
-that is not plain ASCII, a value ``struct`` does not pack), returns the Python message, set as
-before: the message published is the same either way.
+packing its few fields here takes about 1 us (:class:`CdrWriter`); for an ``Odometry`` (the
+fake base's odometry and ground truth, the generator's reference) setting the Python message
+and publishing it cost about 50 us more than packing it (2 us) and publishing the bytes. The
+bytes are those ``serialize_message`` gives, alignment padding zeroed (rclpy leaves whatever
+was in its buffer there; no reader looks at it). Each writer checks itself once against rclpy
+(same length, reads back as the same message) and otherwise, or for anything it does not
+write directly (a frame that is not plain ASCII, a value ``struct`` does not pack), returns
+the Python message, set as before: the message published is the same either way.
 """
 
+import math
 import struct
 
 from geometry_msgs.msg import Twist, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 from rclpy.serialization import deserialize_message, serialize_message
+from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64MultiArray
 
 from kobuki_mrac.nodes.convert import (labelled_array, odom_fields, odometry_fields,
-                                       set_array_data, set_twist, set_twist_stamped,
-                                       set_vector3_stamped, stamp_to_ns, stamped_twist,
-                                       twist_stamped_fields, twist_values)
+                                       set_array_data, set_odometry, set_stamp, set_twist,
+                                       set_twist_stamped, set_vector3_stamped, stamp_to_ns,
+                                       stamped_twist, twist_stamped_fields, twist_values)
 
 __all__ = ['odometry_fields_cdr', 'stamped_twist_fields_cdr', 'twist_values_cdr',
            'vector3_stamped_values_cdr', 'array_data_cdr', 'RawReader', 'odometry_reader',
            'stamped_twist_reader', 'twist_reader', 'vector3_stamped_reader', 'array_reader',
            'vector3_stamped_values', 'array_data', 'CdrWriter', 'twist_writer',
-           'twist_stamped_writer', 'vector3_stamped_writer', 'array_writer']
+           'twist_stamped_writer', 'vector3_stamped_writer', 'array_writer', 'clock_writer',
+           'odometry_writer']
 
 _LITTLE_ENDIAN_CDR = b'\x00\x01'  # the encapsulation kind (then two bytes of options)
 _HEADER = struct.Struct('<iII')  # stamp sec, nanosec, length of frame_id (with its NUL)
@@ -60,6 +65,9 @@ _TWIST = struct.Struct('<6d')  # linear x y z, angular x y z
 _VECTOR3 = struct.Struct('<3d')
 _SIZE_STRIDE = struct.Struct('<II')  # a MultiArrayDimension's size and stride
 _COVARIANCE = 36 * 8
+_COVARIANCE_VALUES = struct.Struct('<36d')
+_ZERO_COVARIANCE = bytes(_COVARIANCE)
+_DIAGONAL = struct.Struct('<6d')
 _PAYLOAD = 4  # CDR aligns relative to the payload, after the encapsulation header
 _ENCAPSULATION = b'\x00\x01\x00\x00'  # little-endian plain CDR, no options
 _STAMP = struct.Struct('<iI')
@@ -309,16 +317,23 @@ def _pad(n, size):
     return bytes(-n & (size - 1))
 
 
+def _text_cdr(text):
+    """Return a CDR string (length, text, NUL); None when it is not plain ASCII text."""
+    if text.__class__ is not str or not text.isascii() or '\x00' in text:
+        return None
+    return _LENGTH.pack(len(text) + 1) + text.encode('ascii') + b'\x00'
+
+
 def _header_cdr(frame):
     """
     Return a header's ``frame_id`` as CDR (length, text, NUL), zero-padded to the next 8 bytes.
 
     None for a frame not written here (not plain ASCII text).
     """
-    if frame.__class__ is not str or not frame.isascii() or '\x00' in frame:
+    text = _text_cdr(frame)
+    if text is None:
         return None
-    n = len(frame) + 1
-    return _LENGTH.pack(n) + frame.encode('ascii') + b'\x00' + _pad(_STAMP.size + 4 + n, 8)
+    return text + _pad(_STAMP.size + len(text), 8)
 
 
 class CdrWriter:
@@ -468,3 +483,95 @@ def array_writer(label, names):
 
     return CdrWriter(pack, lambda data: set_array_data(msg, data),
                      [([0.5 + i for i in range(n)],), ([0.0] * n,)])
+
+
+def clock_writer():
+    """
+    Return the :class:`CdrWriter` ``(stamp_ns)`` -> a ``rosgraph_msgs/Clock``.
+
+    As :func:`.convert.set_stamp` sets its ``clock``.
+    """
+    msg = ClockMsg()
+
+    def pack(stamp_ns):
+        return _ENCAPSULATION + _STAMP.pack(*divmod(int(stamp_ns), _NS))
+
+    def fill(stamp_ns):
+        set_stamp(msg.clock, stamp_ns)
+        return msg
+
+    return CdrWriter(pack, fill, [(1_700_000_000_123_456_789,), (0,), (20_000_000,)])
+
+
+class _Odometry:
+    """
+    Pack a planar ``Odometry``: the last frames' and covariances' bytes kept.
+
+    A covariance diagonal not given is zero (the writer's message never has another).
+    """
+
+    def __init__(self):
+        self._frames = None
+        self._frames_cdr = None
+        self._covariances = [(None, _ZERO_COVARIANCE), (None, _ZERO_COVARIANCE)]
+
+    def _frames_bytes(self, frame, child):
+        """Return both frames as CDR, aligned for the pose that follows; None: not written."""
+        if (frame, child) != self._frames:
+            head, tail = _text_cdr(frame), _text_cdr(child)
+            if head is None or tail is None:
+                return None
+            body = head + _pad(_STAMP.size + len(head), 4) + tail
+            self._frames = (frame, child)
+            self._frames_cdr = body + _pad(_STAMP.size + len(body), 8)
+        return self._frames_cdr
+
+    def _covariance(self, i, diag):
+        """Return the 36 values of a diagonal covariance as CDR (the last one's kept)."""
+        if diag is None:
+            return _ZERO_COVARIANCE
+        key = _DIAGONAL.pack(*diag)  # the bits: -0.0 and nan compare as they are
+        last, data = self._covariances[i]
+        if key != last:
+            full = [0.0] * 36
+            full[::7] = struct.unpack('<6d', key)
+            data = _COVARIANCE_VALUES.pack(*full)
+            self._covariances[i] = (key, data)
+        return data
+
+    def __call__(self, stamp_ns, frame, child, x, y, yaw, v, w, pose_covariance=None,
+                 twist_covariance=None):
+        frames = self._frames_bytes(frame, child)
+        if frames is None:
+            return None
+        half = 0.5 * float(yaw)  # the quaternion of angles.yaw_to_quaternion
+        return b''.join((_ENCAPSULATION, _STAMP.pack(*divmod(int(stamp_ns), _NS)), frames,
+                         _POSE.pack(x, y, 0.0, 0.0, 0.0, math.sin(half), math.cos(half)),
+                         self._covariance(0, pose_covariance),
+                         _TWIST.pack(v, 0.0, 0.0, 0.0, 0.0, w),
+                         self._covariance(1, twist_covariance)))
+
+
+def odometry_writer():
+    """
+    Return the :class:`CdrWriter` of planar ``Odometry`` (as :func:`.convert.set_odometry`).
+
+    Its arguments are those of :func:`.convert.odometry_message`: ``(stamp_ns, frame_id,
+    child_frame_id, x, y, yaw, v, w, pose_covariance=None, twist_covariance=None)``; a
+    covariance not given is zero (set so on the message too). The fake base's ``odom`` and
+    ``ground_truth`` and the generator's reference (``child_frame_id`` empty) are written so.
+    """
+    msg = Odometry()
+    zero = (0.0,) * 6
+
+    def fill(stamp_ns, frame, child, x, y, yaw, v, w, pose_covariance=None,
+             twist_covariance=None):
+        return set_odometry(msg, stamp_ns, frame, child, x, y, yaw, v, w,
+                            zero if pose_covariance is None else pose_covariance,
+                            zero if twist_covariance is None else twist_covariance)
+
+    cov = ((1e-3, 1e-3, 1e6, 1e6, 1e6, 0.05), (1e-4, 1e-4, 1e6, 1e6, 1e6, -0.0))
+    return CdrWriter(_Odometry(), fill, [
+        (1_700_000_000_123_456_789, 'map', 'base_footprint', 0.25, -1.5, 3.0, 0.1, -0.2) + cov,
+        (0, 'map', '', 1.0, 2.0, -0.5, 0.0, 0.0), (20_000_000, '', 'a', 0.0, 0.0, 0.0, 1.0, 2.0),
+        (40_000_000, 'abc', 'abcdefg', -1.0, 3.0, 1.0, -1.0, 0.5, cov[1], None)])

@@ -66,7 +66,7 @@ from kobuki_mrac.nodes.fake_kobuki import FakeKobuki
 from kobuki_mrac.nodes.kinematic_controller import KinematicControllerNode
 from kobuki_mrac.nodes.mrac_compensator import MracCompensatorNode
 from kobuki_mrac.nodes.params import STAMPED_SPEC_NAME
-from kobuki_mrac.nodes.runner import make_executor
+from kobuki_mrac.nodes.runner import make_executor, Pacer
 from kobuki_mrac.nodes.trajectory_generator import TrajectoryGenerator
 from kobuki_mrac.presets import DEFAULT_SCENARIO, scenario_parameters
 
@@ -77,6 +77,8 @@ NODE_KEYS = ('trajectory_generator', 'kinematic_controller', 'mrac_compensator',
 _IGNORED_TOPICS = ('/rosout', '/parameter_events')
 #: wall time the lockstep chain spins on its start time before the first step [s]
 _SETTLE = 0.2
+#: longest wall time [s] the lockstep run spins without checking its stop and deadline
+_TURN = 0.05
 #: reference samples the recorder pairs with the odometry (all of any run)
 _REFERENCE_CAPACITY = 10_000_000
 #: the values the recorder keeps per message of each topic (of the arrays: their length)
@@ -552,15 +554,23 @@ def run_chain(chain, duration, executor=None, timeout=None, should_stop=None):
             limit = timeout if timeout is not None else 60.0 + 10.0 * duration
             deadline = t_wall + limit
             base.start(steps)
-            while not base.finished or len(chain.recorder.complete_stamps()) < steps:
-                if should_stop is not None and should_stop():
-                    break
-                if time.monotonic() > deadline:
-                    raise TimeoutError(f'lockstep run not done after {limit} s: {base.k} of '
-                                       f'{steps} steps')
-                executor.spin_once(timeout_sec=0.05)
-                if base.finished and time.monotonic() > base._wall_stop + 2.0:
-                    break  # the last rows will not complete
+            # the callbacks served back to back until the base is done, in turns of _TURN s
+            # (the stop and deadline checks); then the recorder's last rows
+            pacer = Pacer(chain.recorder, base.done, _TURN)
+            try:
+                while not (should_stop is not None and should_stop()):
+                    if time.monotonic() > deadline:
+                        raise TimeoutError(f'lockstep run not done after {limit} s: {base.k} '
+                                           f'of {steps} steps')
+                    if not base.finished:
+                        pacer.spin(executor)
+                    elif (len(chain.recorder.complete_stamps()) >= steps
+                          or time.monotonic() > base._wall_stop + 2.0):
+                        break  # (after 2 s the last rows will not complete)
+                    else:
+                        executor.spin_once(timeout_sec=_TURN)
+            finally:
+                pacer.destroy()
         else:
             end = t_wall + duration
             while time.monotonic() < end and not (should_stop is not None and should_stop()):

@@ -63,6 +63,7 @@ from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
@@ -78,8 +79,8 @@ from kobuki_mrac.nodes import parameters
 from kobuki_mrac.nodes import params
 from kobuki_mrac.nodes import qos
 from kobuki_mrac.nodes.convert import (all_finite, diagnostic_array, joint_state_message,
-                                       ns_to_sec, sec_to_ns, set_odometry, set_stamp,
-                                       twist_stamped_fields, twist_values)
+                                       ns_to_sec, sec_to_ns, twist_stamped_fields,
+                                       twist_values)
 from kobuki_mrac.nodes.runner import run
 
 __all__ = ['FakeKobuki', 'main', 'make_base', 'MAX_COMMAND', 'LOCKSTEP_START']
@@ -159,10 +160,10 @@ class FakeKobuki(Node):
                                         qos.JOINT_STATES)
         self._diag_pub = qos.publisher(self, DiagnosticArray, topics.DIAGNOSTICS,
                                        qos.DIAGNOSTICS)
-        # one message per publisher, its fields set per step (publish serialises at the call)
-        self._odom_msg = Odometry()
-        self._gt_msg = Odometry()
-        self._clock_msg = ClockMsg()
+        # the serialized bytes of each outgoing message, packed directly (cdr.CdrWriter)
+        self._write_odom = cdr.odometry_writer()
+        self._write_gt = cdr.odometry_writer()
+        self._write_clock = cdr.clock_writer()
         # raw: the command is read from the serialized bytes, no Python message built (cdr.py)
         self._read_cmd = cdr.stamped_twist_reader() if self._stamped else cdr.twist_reader()
         self._cmd_sub = qos.subscription(self, TwistStamped if self._stamped else Twist,
@@ -171,6 +172,9 @@ class FakeKobuki(Node):
         # lockstep state
         self.started = False
         self.finished = False
+        #: done (its result the number of steps) once ``finished``: an executor can spin
+        #: until it (``spin_until_future_complete``)
+        self.done = Future()
         self._waiting = False
         self._ready_polls = 0
         self._wait_start = 0.0
@@ -232,17 +236,16 @@ class FakeKobuki(Node):
         gt = self.base.ground_truth
         pose_cov, twist_cov = odometry_covariances(self.config.effects)
         odom_f, base_f = self._frames
-        self._odom_pub.publish(set_odometry(self._odom_msg, stamp, odom_f, base_f, m.x, m.y,
-                                            m.yaw, m.v, m.w, pose_cov, twist_cov))
-        self._gt_pub.publish(set_odometry(self._gt_msg, stamp, odom_f, base_f, gt.x, gt.y,
-                                          gt.yaw, gt.v, gt.w))
+        self._odom_pub.publish(self._write_odom(stamp, odom_f, base_f, m.x, m.y, m.yaw, m.v,
+                                                m.w, pose_cov, twist_cov))
+        self._gt_pub.publish(self._write_gt(stamp, odom_f, base_f, gt.x, gt.y, gt.yaw, gt.v,
+                                            gt.w))
         if self._joint_pub.get_subscription_count():  # (volatile: no one matched, no one gets it)
             self._joint_pub.publish(self._joint_state(stamp, gt.v, gt.w))
         self.counters.bump('steps')
 
     def _publish_clock(self, stamp_ns):
-        set_stamp(self._clock_msg.clock, stamp_ns)
-        self._clock_pub.publish(self._clock_msg)
+        self._clock_pub.publish(self._write_clock(stamp_ns))
 
     def _joint_state(self, stamp, v, w):
         positions, velocities = wheel_joints(self.base.geometry, self.base.wheel_travel, v, w,
@@ -304,6 +307,7 @@ class FakeKobuki(Node):
         if self._max_steps is not None and self.k >= self._max_steps:
             self.finished = True
             self._wall_stop = time.monotonic()
+            self.done.set_result(self.k)
             return
         self._publish_lockstep()
 

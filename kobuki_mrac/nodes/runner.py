@@ -32,12 +32,14 @@ import sys
 
 from diagnostic_msgs.msg import DiagnosticStatus
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 
 from kobuki_mrac.app import telemetry
 
-__all__ = ['run', 'make_executor', 'Throttle', 'write_log', 'DIAGNOSTIC_LEVELS']
+__all__ = ['run', 'make_executor', 'Pacer', 'Throttle', 'write_log', 'DIAGNOSTIC_LEVELS']
 
 #: the application layer's diagnostics levels as DiagnosticStatus levels
 DIAGNOSTIC_LEVELS = {telemetry.OK: DiagnosticStatus.OK, telemetry.WARN: DiagnosticStatus.WARN,
@@ -73,6 +75,52 @@ def make_executor(context=None):
     except ImportError:  # older rclpy
         return SingleThreadedExecutor(context=context)
     return EventsExecutor(context=context)
+
+
+class Pacer:
+    """
+    Spin an executor until a future is done, handing back at least every ``period`` s.
+
+    ``spin_until_future_complete`` serves the callbacks back to back inside the executor;
+    ``spin_once`` returns to Python after each one (with rclpy's EventsExecutor: a call into
+    C++, a GIL hand-over and a context check per callback, about a sixth of a lockstep control
+    period). The EventsExecutor checks that call's timeout only while no event is waiting,
+    which in a busy lockstep run is never: a steady timer on ``node`` ends each turn instead,
+    so the caller still gets control back to poll a stop request or a deadline.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        A node of the executor (it holds the timer until :meth:`destroy`).
+    done : rclpy.task.Future
+        Ends the spinning once done.
+    period : float
+        Longest turn [s] (wall clock).
+
+    """
+
+    def __init__(self, node, done, period):
+        self._node = node
+        self._done = done
+        self._turn = Future()
+        self._timer = node.create_timer(period, self._end_turn,
+                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
+        done.add_done_callback(lambda _: self._end_turn())
+
+    def _end_turn(self):
+        if not self._turn.done():
+            self._turn.set_result(None)
+
+    def spin(self, executor):
+        """Spin until ``done`` is done or a turn is over; return whether ``done`` is done."""
+        if not self._done.done():
+            self._turn = Future()
+            executor.spin_until_future_complete(self._turn)
+        return self._done.done()
+
+    def destroy(self):
+        """Remove the timer from the node."""
+        self._node.destroy_timer(self._timer)
 
 
 def run(node_class, args=None):

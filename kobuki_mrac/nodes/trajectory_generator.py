@@ -52,11 +52,11 @@ from std_srvs.srv import SetBool, Trigger
 from kobuki_mrac.app import topics
 from kobuki_mrac.app.schedule import ReferenceSchedule, Timeline
 from kobuki_mrac.app.telemetry import Counters
+from kobuki_mrac.nodes import cdr
 from kobuki_mrac.nodes import parameters
 from kobuki_mrac.nodes import params
 from kobuki_mrac.nodes import qos
-from kobuki_mrac.nodes.convert import (diagnostic_array, ns_to_sec, path_message, sec_to_ns,
-                                       set_reference)
+from kobuki_mrac.nodes.convert import diagnostic_array, ns_to_sec, path_message, sec_to_ns
 from kobuki_mrac.nodes.runner import run
 
 __all__ = ['TrajectoryGenerator', 'Timeline', 'main']
@@ -91,7 +91,8 @@ class TrajectoryGenerator(Node):
         self._path_pub = qos.publisher(self, Path, topics.PATH, qos.PATH)
         self._diag_pub = qos.publisher(self, DiagnosticArray, topics.DIAGNOSTICS,
                                        qos.DIAGNOSTICS)
-        self._ref_msg = Odometry()  # its fields set per sample (publish serialises at the call)
+        # the serialized bytes of each reference, packed directly (cdr.CdrWriter)
+        self._write_ref = cdr.odometry_writer()
         self.create_service(Trigger, topics.TRAJECTORY_START, self._on_start)
         self.create_service(SetBool, topics.TRAJECTORY_PAUSE, self._on_pause)
         self.create_service(Trigger, topics.TRAJECTORY_RESET, self._on_reset)
@@ -153,7 +154,7 @@ class TrajectoryGenerator(Node):
                 f're-anchored, trajectory continues at tau = {tau:.3f} s')
             self.counters.bump('clock_jumps')
         for s, r in due.samples:
-            self._pub.publish(set_reference(self._ref_msg, s, self._frame, r))
+            self._pub.publish(self._write_ref(s, self._frame, '', r.x, r.y, r.yaw, r.v, r.w))
             self.counters.bump('published')
 
     def _on_tick(self):
