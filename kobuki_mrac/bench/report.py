@@ -121,10 +121,9 @@ def markdown_report(results):
             (r['member'], mm(r['kinematic']['rms'], 2), mm(r['mrac']['rms'], 2),
              fmt(r['mrac']['rms'] / r['kinematic']['rms'], 3), fmt(r['tv_ratio'][0], 2),
              fmt(r['tv_ratio'][1], 2), r['mrac']['fallbacks'],
-             'PASS' if r['ok'] else 'MISS') + (
-                (mm(r['l1']['rms'], 2), f'{fmt(r["l1_tv_ratio"][0], 2)} / '
-                 f'{fmt(r["l1_tv_ratio"][1], 2)}', 'pass' if r['l1_ok'] else 'miss')
-                if 'l1' in r else ('', '', '')) for r in rob]))
+             'PASS' if r['ok'] else 'MISS', mm(r['l1']['rms'], 2),
+             f'{fmt(r["l1_tv_ratio"][0], 2)} / {fmt(r["l1_tv_ratio"][1], 2)}',
+             'pass' if r['l1_ok'] else 'miss') for r in rob]))
     for mc in (results.get('montecarlo_wheels'), results.get('montecarlo')):
         if not mc:
             continue

@@ -68,7 +68,7 @@ def yaw_to_quaternion(yaw):
         ``(x, y, z, w) = (0, 0, sin(yaw / 2), cos(yaw / 2))``.
 
     """
-    if np.ndim(yaw) == 0:
+    if yaw.__class__ is float or np.ndim(yaw) == 0:  # (a plain float: no np.ndim)
         half = 0.5 * float(yaw)
         return 0.0, 0.0, math.sin(half), math.cos(half)
     half = 0.5 * np.asarray(yaw, dtype=np.float64)

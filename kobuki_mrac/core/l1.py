@@ -62,6 +62,7 @@ from dataclasses import dataclass
 import math
 
 from kobuki_mrac.core.fields import documented
+from kobuki_mrac.core.rls import arx_of
 
 __all__ = ['NOMINALS', 'L1Gains', 'L1Law']
 
@@ -186,11 +187,7 @@ class L1Law:
             True when the estimate was updated (it is kept on a non-finite value).
 
         """
-        t1, t2, _, t4, _, t6 = th
-        av = math.exp(-self.dt * t4 / t1)
-        aw = math.exp(-self.dt * t6 / t2)
-        bv = (1.0 - av) / t4
-        bw = (1.0 - aw) / t6
+        (av, bv, _), (aw, bw, _) = arx_of(th, self.dt)
         # sigma_hat = -Phi^-1 (x_hat - x), x_hat = a x_prev + b u_acted
         s1 = (x[0] - av * x_prev[0]) / bv - u_acted[0]
         s2 = (x[1] - aw * x_prev[1]) / bw - u_acted[1]

@@ -52,7 +52,7 @@ import numpy as np
 from kobuki_mrac.core.fields import documented
 from kobuki_mrac.core.model import Theta
 
-__all__ = ['RlsGains', 'RlsEstimator', 'DelaySearch', 'make_estimator', 'theta_to_arx',
+__all__ = ['RlsGains', 'RlsEstimator', 'DelaySearch', 'make_estimator', 'theta_to_arx', 'arx_of',
            'arx_to_theta', 'PAPER_RLS']
 
 #: a sample with a value beyond this carries no information, only overflow (its square, the
@@ -197,11 +197,33 @@ def theta_to_arx(theta, dt):
         ``((alpha_v, beta_v, gamma_v), (alpha_w, beta_w, gamma_w))``.
 
     """
-    av = math.exp(-dt * theta.theta4 / theta.theta1)
-    bv = (1.0 - av) / theta.theta4
-    aw = math.exp(-dt * theta.theta6 / theta.theta2)
-    bw = (1.0 - aw) / theta.theta6
-    return (av, bv, bv * theta.theta3), (aw, bw, bw * theta.theta5)
+    return arx_of((theta.theta1, theta.theta2, theta.theta3, theta.theta4, theta.theta5,
+                   theta.theta6), dt)
+
+
+def arx_of(th, dt):
+    """
+    Return :func:`theta_to_arx` of ``theta1..theta6`` given as a tuple (no :class:`Theta` built).
+
+    Parameters
+    ----------
+    th : tuple of float
+        ``(theta1, ..., theta6)``.
+    dt : float
+        Control period [s].
+
+    Returns
+    -------
+    tuple of tuple
+        ``((alpha_v, beta_v, gamma_v), (alpha_w, beta_w, gamma_w))``.
+
+    """
+    t1, t2, t3, t4, t5, t6 = th
+    av = math.exp(-dt * t4 / t1)
+    bv = (1.0 - av) / t4
+    aw = math.exp(-dt * t6 / t2)
+    bw = (1.0 - aw) / t6
+    return (av, bv, bv * t3), (aw, bw, bw * t5)
 
 
 def _bounds(dt, g):

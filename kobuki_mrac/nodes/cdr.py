@@ -36,7 +36,6 @@ write directly (a frame that is not plain ASCII, a value ``struct`` does not pac
 the Python message, set as before: the message published is the same either way.
 """
 
-import math
 import struct
 
 from geometry_msgs.msg import Twist, TwistStamped, Vector3Stamped
@@ -44,6 +43,8 @@ from nav_msgs.msg import Odometry
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64MultiArray
+
+from kobuki_mrac.core.angles import yaw_to_quaternion
 
 from kobuki_mrac.nodes.convert import (labelled_array, odom_fields, odometry_fields,
                                        set_array_data, set_odometry, set_stamp, set_twist,
@@ -544,9 +545,8 @@ class _Odometry:
         frames = self._frames_bytes(frame, child)
         if frames is None:
             return None
-        half = 0.5 * float(yaw)  # the quaternion of angles.yaw_to_quaternion
         return b''.join((_ENCAPSULATION, _STAMP.pack(*divmod(int(stamp_ns), _NS)), frames,
-                         _POSE.pack(x, y, 0.0, 0.0, 0.0, math.sin(half), math.cos(half)),
+                         _POSE.pack(x, y, 0.0, *yaw_to_quaternion(float(yaw))),
                          self._covariance(0, pose_covariance),
                          _TWIST.pack(v, 0.0, 0.0, 0.0, 0.0, w),
                          self._covariance(1, twist_covariance)))

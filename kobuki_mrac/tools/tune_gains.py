@@ -28,10 +28,10 @@ to the unit cube. ``--search kinematic`` (the default) searches ``zeta`` and ``b
 law and keeps the adaptation gains at their defaults; ``--search all`` searches every gain below
 (opt-in). Why: measured on the wheel plant (README, Bags), the kinematic law's gains tuned on a
 twin identified from a wheel-plant bag carry over to the wheel plant (MRAC odometry RMS 6.7-7.6 mm
-with the defaults, 2.1-2.5 mm tuned, commands within 3 x the kinematic command's variation), but
+with the defaults, 2.1-2.5 mm tuned; commands varying 2.1-3.05 x kinematic only's), but
 the adaptation gains do not: the twin is the controller's own first-order model, without the
 wheel loop's unmodelled dynamics, and rewards a slow reference model, a high ``Gamma`` and fast
-forgetting, which chattered on the wheel plant (20-158 mm, command variation up to 18 x).
+forgetting, which chattered on the wheel plant (20-152 mm, command variation 13-29 x).
 
 - ``a_m``: reference model pole(s) [1/s] in [2, 50], one value for both channels (or one per
   channel with ``--a-m-per-channel``);
