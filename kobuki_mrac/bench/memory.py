@@ -330,7 +330,11 @@ def run_memory(sim_seconds=600.0, start_sim=2.0, domain_id=None, wall_limit=None
             watch.close()  # a new subscription: none of the first run's clock is queued
             watch = None
             watch = _ClockWatch(domain)
-            margin = max(30.0, 0.1 * sim_seconds)  # still running at the second reading
+            # still running at the second reading: the margin is simulated time, and the
+            # lockstep chain runs it at 20-25 x real time (30 s were 1.3 s of wall time,
+            # less than this process may need to see the clock under load); the run is
+            # stopped after the reading anyway
+            margin = max(600.0, sim_seconds)
             cmd = py + ['-c', 'import sys; from kobuki_mrac.cli import main; '
                         'sys.exit(main(sys.argv[1:]))', 'bringup', '--scenario',
                         'kobuki-eight', '--lockstep', '--duration', f'{sim_seconds + margin:g}',
