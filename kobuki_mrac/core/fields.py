@@ -42,6 +42,8 @@ class FieldDoc(NamedTuple):
         The SI unit as it stands in the brackets of ``description``; None for a flag.
     lo, hi : float or None
         The range a node parameter accepts (inclusive; of every element of a tuple), or None.
+    choices : tuple or None
+        The values a text parameter accepts, or None.
 
     """
 
@@ -49,9 +51,10 @@ class FieldDoc(NamedTuple):
     unit: str = None
     lo: float = None
     hi: float = None
+    choices: tuple = None
 
 
-def documented(default, description, unit=None, lo=None, hi=None):
+def documented(default, description, unit=None, lo=None, hi=None, choices=None):
     """
     Return a dataclass field with its default and its documentation (metadata ``doc``).
 
@@ -65,6 +68,8 @@ def documented(default, description, unit=None, lo=None, hi=None):
         The unit, as in the brackets of ``description``.
     lo, hi : float, optional
         The range a node parameter accepts.
+    choices : tuple, optional
+        The values a text parameter accepts.
 
     Returns
     -------
@@ -76,7 +81,8 @@ def documented(default, description, unit=None, lo=None, hi=None):
         raise ValueError(f'{description!r}: a range needs both ends')
     if unit is not None and f'[{unit}]' not in description:
         raise ValueError(f'{description!r}: the unit [{unit}] is not in the description')
-    return field(default=default, metadata={'doc': FieldDoc(description, unit, lo, hi)})
+    return field(default=default,
+                 metadata={'doc': FieldDoc(description, unit, lo, hi, choices)})
 
 
 def field_doc(f):

@@ -113,7 +113,8 @@ class L1Gains:
     freeze_after: float = documented(
         0.2, 'The nominal model (RLS) stops learning once the command has saturated for this '
         'long [s].', unit='s', lo=0.0, hi=1e6)
-    nominal: str = documented('rls', 'Nominal model of the L1 predictor: rls or theta0.')
+    nominal: str = documented('rls', 'Nominal model of the L1 predictor: rls or theta0.',
+                              choices=NOMINALS)
 
     def __post_init__(self):
         for name in ('omega_c', 'sigma_max'):

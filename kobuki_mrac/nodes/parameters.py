@@ -259,5 +259,5 @@ def dataclass_specs(prefix, instance, read_only=False, values=None):
             val = [float(x) for x in val]
         ro = read_only if isinstance(read_only, bool) else f.name in read_only
         specs.append(Spec(f'{prefix}.{f.name}', val, doc.description, read_only=ro,
-                          lo=doc.lo, hi=doc.hi))
+                          lo=doc.lo, hi=doc.hi, choices=doc.choices))
     return specs

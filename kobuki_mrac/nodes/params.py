@@ -51,7 +51,7 @@ from kobuki_mrac.app.supervisor import SupervisorParams
 from kobuki_mrac.core.base import BaseEffects, StepDisturbance, ThetaChange
 from kobuki_mrac.core.dfl import DflGains, VELOCITY_SOURCES
 from kobuki_mrac.core.kinematic import KinematicGains
-from kobuki_mrac.core.l1 import L1Gains, NOMINALS
+from kobuki_mrac.core.l1 import L1Gains
 from kobuki_mrac.core.model import KobukiLimits, Theta, theta_set
 from kobuki_mrac.core.mrac import MODES, MracGains
 from kobuki_mrac.core.rls import RlsGains
@@ -333,8 +333,7 @@ def mrac_specs():
     ]
     specs += dataclass_specs('mrac', g, values={'b_m': (0.0, 0.0)} if g.b_m is None else None)
     specs += dataclass_specs('rls', RlsGains())
-    specs += [sp._replace(choices=NOMINALS) if sp.name == 'l1.nominal' else sp
-              for sp in dataclass_specs('l1', L1Gains())]
+    specs += dataclass_specs('l1', L1Gains())
     specs += dataclass_specs('supervisor', SupervisorParams())
     specs += [
         Spec('input_timeout', 0.3, 'Watchdog: when u_c or odom has not arrived for this long '
