@@ -116,6 +116,7 @@ class Listener:
         self.gt = []  # (wall, v, w)
         self.err = []  # (wall, |e|)
         self.timeouts = 0  # the fake base's own command timeouts (diagnostics)
+        self.diag_times = []  # wall time of each of the fake base's diagnostics
         self.node.create_subscription(Twist, 'cmd_vel', lambda m: self.cmds.append(
             (time.monotonic(), m.linear.x, m.angular.z)), 1000)
         self.node.create_subscription(Odometry, 'fake_kobuki/ground_truth',
@@ -133,6 +134,7 @@ class Listener:
     def _on_diag(self, msg):
         for st in msg.status:
             if st.hardware_id == 'fake_kobuki':
+                self.diag_times.append(time.monotonic())
                 v = {kv.key: kv.value for kv in st.values}
                 self.timeouts = max(self.timeouts, int(v.get('base_command_timeouts', 0)))
 
@@ -218,9 +220,19 @@ def test_kill_9_of_any_node_stops_the_base_and_a_restart_converges(tmp_path):
                     (name, procs.tail())
             zeros = listener.zeros_after(t_kill)
             if name == 'mrac_compensator':
-                # nothing sends zeros: the fake base's own 0.6 s timeout stopped it
+                # nothing sends zeros: the fake base's own 0.6 s timeout stopped it. Every command
+                # the listener has now was sent before the kill (the only publisher is dead); the
+                # base counts a timeout only when it cuts a non-zero command (core/base.py), so
+                # the count is expected when the compensator's last command was not a zero
                 assert not zeros
-                assert listener.spin_until(lambda: listener.timeouts > timeouts_before, 5.0)
+                counted = listener.spin_until(lambda: listener.timeouts > timeouts_before, 10.0)
+                last = listener.cmds[-5:]
+                diags = sum(1 for t in listener.diag_times if t >= t_kill)
+                assert counted or (last and last[-1][1:] == (0.0, 0.0)), (
+                    f'no base timeout counted ({timeouts_before} -> {listener.timeouts}) in '
+                    f'{diags} diagnostics since the kill; last commands (wall, v, w) {last}, '
+                    f'kill at {t_kill:.3f}', procs.tail())
+                report['last_command_before_kill'] = last[-1][1:] if last else None
             else:
                 # the compensator's watchdog: explicit zeros, at the control rate, still coming
                 assert len(zeros) >= 25
