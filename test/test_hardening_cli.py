@@ -196,3 +196,19 @@ def test_a_users_mistake_is_one_line_exit_2_and_no_output(results, case, expect)
     assert expect in lines[0], lines[0]
     # no output and no temporary folder left behind, inputs untouched
     assert after == before, sorted(set(after) ^ set(before))
+
+
+def test_python_m_kobuki_mrac_is_the_cli(tmp_path):
+    """``python -m kobuki_mrac`` runs the console script's main: its help, its exit codes."""
+    run = [sys.executable, '-m', 'kobuki_mrac']
+    ok = subprocess.run([*run, '--help'], cwd=tmp_path, capture_output=True, text=True,
+                        timeout=120)
+    assert ok.returncode == 0, ok.stderr
+    for command in ('sim', 'bringup', 'tune', 'bench', 'calibrate'):
+        assert command in ok.stdout
+    bad = subprocess.run([*run, 'sim', '--scenario', 'no-such-scenario', '--out', 'out'],
+                         cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    lines = [line for line in bad.stderr.splitlines() if line.strip()]
+    assert bad.returncode == 2 and 'Traceback' not in bad.stderr, bad.stderr
+    assert lines[-1].startswith('kobuki_mrac') and 'no-such-scenario' in lines[-1], lines
+    assert list(tmp_path.iterdir()) == []  # nothing written

@@ -34,6 +34,8 @@ CLI = 'kobuki_mrac.cli'
 
 #: modules allowed to import the CLI: none (the console entry point is the only importer)
 CLI_ALLOWLIST = set()
+#: the CLI's own runner (``python -m kobuki_mrac``), part of the CLI layer
+CLI_RUNNER = 'kobuki_mrac.__main__'
 BENCH = 'kobuki_mrac.bench'
 #: what the bench (a tool) may import: the layers below it, and itself
 BENCH_MAY_IMPORT = ('kobuki_mrac.core', 'kobuki_mrac.app', 'kobuki_mrac.nodes', 'kobuki_mrac.bag',
@@ -119,7 +121,8 @@ def _cycles(graph):
 def test_nothing_imports_the_cli():
     graph = import_graph()
     importers = sorted(n for n, edges in graph.items() if CLI in edges and n != CLI)
-    assert [n for n in importers if n not in CLI_ALLOWLIST] == []
+    assert [n for n in importers if n not in CLI_ALLOWLIST] == [CLI_RUNNER]
+    assert not any(CLI_RUNNER in edges for edges in graph.values())  # nothing imports it
 
 
 def test_no_import_circle():
