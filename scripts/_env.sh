@@ -117,7 +117,8 @@ _kobuki_mrac_env() {
     export KOBUKI_MRAC_ROOT="${root}"
     export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
     # One DDS domain per run (1..101 keeps Fast DDS ports below the ephemeral range), so that
-    # parallel runs on one machine do not see each other's topics.
+    # parallel runs on one machine do not see each other's topics (the test suite reserves its
+    # own in test/conftest.py and avoids this one).
     export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( $$ % 101 + 1 ))}"
     # Jazzy: ROS_AUTOMATIC_DISCOVERY_RANGE replaces ROS_LOCALHOST_ONLY (which would only add a
     # deprecation warning to every node's log and override this), so the latter is not set.

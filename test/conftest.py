@@ -16,8 +16,11 @@
 Shared pytest configuration for the kobuki_mrac tests.
 
 - Tests marked ``ros`` are skipped, with the reason, when rclpy cannot be imported.
-- ROS_DOMAIN_ID gets a per-session value when unset (scripts/test already sets one), so that
-  parallel sessions on one machine do not talk to each other; DDS discovery stays on localhost.
+- The session reserves its ROS domains (``_domains.py``: ROS_DOMAIN_ID, four more for the tests
+  that start node processes on domains of their own, one for the bench's ROS parts) for its
+  whole run, so that parallel sessions on one machine never talk to each other; the domain the
+  environment had (scripts/test sets one from its pid; it may be a live robot's) is avoided.
+  DDS discovery stays on localhost.
 - Hypothesis runs derandomized and without deadlines (tests are deterministic and make no
   timing assertions); set HYPOTHESIS_PROFILE to pick another registered profile.
 """
@@ -28,10 +31,18 @@ import os
 
 import pytest
 
+import _domains  # noqa: I100
+
 
 def pytest_configure(config):
     # Before any test module can import rclpy.
-    os.environ.setdefault('ROS_DOMAIN_ID', str(os.getpid() % 101 + 1))
+    inherited = os.environ.get('ROS_DOMAIN_ID', '')
+    avoid = {int(inherited)} if inherited.isdigit() else set()
+    domains, sockets = _domains.reserve(6, avoid, start=os.getpid())
+    config._kobuki_mrac_domain_sockets = sockets  # held until the process ends
+    os.environ['ROS_DOMAIN_ID'] = str(domains[0])
+    os.environ[_domains.TEST_DOMAINS_ENV] = ','.join(str(d) for d in domains[1:5])
+    os.environ['KOBUKI_MRAC_BENCH_DOMAIN_ID'] = str(domains[5])
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     os.environ.setdefault('MPLBACKEND', 'Agg')
     try:

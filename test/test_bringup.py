@@ -20,6 +20,8 @@ import os
 import pytest
 import yaml
 
+from _domains import domain_id  # noqa: I100
+
 pytestmark = pytest.mark.ros
 
 
@@ -131,7 +133,7 @@ def test_ctrl_c_stops_cleanly_and_keeps_the_outputs(tmp_path):
     import sys
     import time
     out = tmp_path / 'out'
-    env = dict(os.environ, ROS_DOMAIN_ID=str(int(os.environ.get('ROS_DOMAIN_ID', '0')) % 50 + 150))
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id(3)))
     log = tmp_path / 'bringup.log'
     with open(log, 'w') as f:
         proc = subprocess.Popen([sys.executable, '-m', 'kobuki_mrac.cli', 'bringup',

@@ -35,6 +35,8 @@ import time
 
 import pytest
 
+from _domains import domain_id  # noqa: I100
+
 pytestmark = pytest.mark.ros
 
 NAMES = ('fake_kobuki', 'mrac_compensator', 'kinematic_controller', 'trajectory_generator')
@@ -43,11 +45,6 @@ KILL_ORDER = ('mrac_compensator', 'kinematic_controller', 'trajectory_generator'
 #: tracking error below which the chain counts as converged [m], held for CONVERGED_SAMPLES
 CONVERGED = 0.05
 CONVERGED_SAMPLES = 50
-
-
-def domain_id(offset):
-    """Return a ROS domain for this session's process tests, apart from the in-process ones."""
-    return (int(os.environ.get('ROS_DOMAIN_ID', '0')) % 101) + 101 + offset
 
 
 class Processes:

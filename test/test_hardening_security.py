@@ -34,7 +34,9 @@ import subprocess
 import sys
 
 import pytest
-from test_hardening_failures import converged_chain, domain_id
+
+from _domains import domain_id  # noqa: I100
+from test_hardening_failures import converged_chain
 
 BAGS = Path(os.environ.get('KOBUKI_MRAC_BAGS',
                            Path(__file__).resolve().parents[2] / 'shared' / 'data' / 'bags'))
@@ -57,7 +59,7 @@ def _socket_protocols(pid):
 @pytest.mark.ros
 def test_the_nodes_open_only_dds_sockets_and_files(tmp_path):
     import psutil
-    domain = domain_id(10)
+    domain = domain_id(1)
     log_dir = tmp_path / 'ros_log'
     cwd = tmp_path / 'cwd'
     cwd.mkdir()
@@ -122,7 +124,7 @@ def test_the_cli_writes_only_inside_its_output_folder(tmp_path, command):
 @pytest.mark.ros
 def test_enforced_security_without_the_enclave_refuses_to_start(tmp_path):
     # fail closed: with ROS_SECURITY_STRATEGY=Enforce and no enclave, no unsecured node runs
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id(20)), ROS_SECURITY_ENABLE='true',
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id(2)), ROS_SECURITY_ENABLE='true',
                ROS_SECURITY_STRATEGY='Enforce', ROS_SECURITY_KEYSTORE=str(tmp_path / 'keys'),
                ROS_LOG_DIR=str(tmp_path / 'ros_log'))
     res = subprocess.run([sys.executable, '-m', 'kobuki_mrac.nodes.mrac_compensator',
