@@ -149,6 +149,11 @@ class Listener:
         return len(e) >= CONVERGED_SAMPLES and max(e[-CONVERGED_SAMPLES:]) < CONVERGED \
             and moving
 
+    def hears_all(self, since):
+        """Tell whether commands and the base's diagnostics have come in since ``since``."""
+        return any(t >= since for t, _, _ in self.cmds[-5:]) and \
+            any(t >= since for t in self.diag_times[-2:])
+
     def stopped(self, since):
         gt = [(v, w) for t, v, w in self.gt if t >= since]
         return len(gt) >= 10 and all(abs(v) < 0.01 and abs(w) < 0.02 for v, w in gt[-10:])
@@ -191,7 +196,10 @@ def converged_chain(tmp_path, env, domain, cwd=None):
         for name in NAMES:
             procs.start(name)
         t0 = time.monotonic()
-        assert listener.spin_until(lambda: listener.converged(t0), 90.0), procs.tail()
+        # converged, and the listener matched to every stream it judges by (under load DDS
+        # discovery can take seconds longer for one topic than for the others)
+        assert listener.spin_until(lambda: listener.converged(t0) and listener.hears_all(t0),
+                                   90.0), procs.tail()
         yield procs, listener
     finally:
         procs.stop_all()
@@ -241,7 +249,8 @@ def test_kill_9_of_any_node_stops_the_base_and_a_restart_converges(tmp_path):
                             'base_timeouts': listener.timeouts - timeouts_before}
             procs.start(name)
             t_restart = time.monotonic()
-            assert listener.spin_until(lambda: listener.converged(t_restart), 90.0), \
+            assert listener.spin_until(lambda: listener.converged(t_restart)
+                                       and listener.hears_all(t_restart), 90.0), \
                 (name, procs.tail())
             report[name]['reconverged_s'] = round(time.monotonic() - t_restart, 1)
         lim_v, lim_w = 0.7, math.pi
