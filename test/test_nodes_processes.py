@@ -165,6 +165,7 @@ def test_sigterm_inside_a_callback_stops_quietly(tmp_path):
 
 
 def test_sigterm_stops_the_compensator_after_its_zero_command(tmp_path):
+    from diagnostic_msgs.msg import DiagnosticArray
     import rclpy
     from geometry_msgs.msg import Twist
     from rclpy.context import Context
@@ -178,6 +179,11 @@ def test_sigterm_stops_the_compensator_after_its_zero_command(tmp_path):
     cmds = []
     node.create_subscription(Twist, 'cmd_vel', lambda m: cmds.append((m.linear.x, m.angular.z)),
                              100)
+    # its diagnostics reaching us show that it has discovered this node's readers (under load
+    # one side's matching can lag the graph by seconds, and the single zero would be lost)
+    diags = []
+    node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: diags.extend(
+        st.name for st in m.status if st.name.startswith('mrac_compensator')), 100)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     log = tmp_path / 'comp.log'
@@ -189,7 +195,8 @@ def test_sigterm_stops_the_compensator_after_its_zero_command(tmp_path):
                  f'__ns:={ns}'], env=dict(os.environ), stdout=f, stderr=subprocess.STDOUT,
                 stdin=subprocess.DEVNULL)
         deadline = time.monotonic() + 60.0
-        while node.count_publishers(f'{ns}/cmd_vel') < 1 or 'mode mrac' not in log.read_text():
+        while node.count_publishers(f'{ns}/cmd_vel') < 1 or 'mode mrac' not in log.read_text() \
+                or not diags:
             assert proc.poll() is None and time.monotonic() < deadline, log.read_text()
             ex.spin_once(timeout_sec=0.05)
         settle = time.monotonic() + 1.0  # discovery both ways before the zero goes out
