@@ -22,8 +22,8 @@ process tests' domains 102-202 put Fast DDS's ports (7400 + 250 d + ...) into Li
 range (32768-60999), where any outgoing socket may hold one; the ROS 2 documentation ("About
 Domain ID") calls 0-101 the safe range on Linux. Here a domain ``d`` in 1..100 is taken while
 this process holds TCP port ``PORT_BASE + d`` bound, the scheme of ROS 2's own
-``domain_coordinator`` (``launch_testing`` uses it), so the two respect each other. The sockets
-are not inherited by child processes (PEP 446) and close with the session.
+``domain_coordinator`` (behind ament_cmake_ros's isolated tests), so the two respect each
+other. The sockets are not inherited by child processes (PEP 446) and close with the session.
 """
 
 import errno

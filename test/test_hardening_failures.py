@@ -237,7 +237,6 @@ def test_kill_9_of_any_node_stops_the_base_and_a_restart_converges(tmp_path):
                     f'no base timeout counted ({timeouts_before} -> {listener.timeouts}) in '
                     f'{diags} diagnostics since the kill; last commands (wall, v, w) {last}, '
                     f'kill at {t_kill:.3f}', procs.tail())
-                report['last_command_before_kill'] = last[-1][1:] if last else None
             else:
                 # the compensator's watchdog: explicit zeros, at the control rate, still coming
                 assert len(zeros) >= 25
@@ -247,6 +246,8 @@ def test_kill_9_of_any_node_stops_the_base_and_a_restart_converges(tmp_path):
                             'zeros_per_s': round(len(zeros) / max(zeros[-1] - zeros[0], 1e-9),
                                                  1) if len(zeros) > 1 else None,
                             'base_timeouts': listener.timeouts - timeouts_before}
+            if name == 'mrac_compensator':  # the command the base kept executing
+                report[name]['last_command'] = last[-1][1:]
             procs.start(name)
             t_restart = time.monotonic()
             assert listener.spin_until(lambda: listener.converged(t_restart)
