@@ -90,6 +90,9 @@
       normalize: true
       q: [1.0, 1.0]
       sigma: 0.2
+    integral:  # the inverse of the wheel loops' creep (kobuki_mrac/core/wheel_integral.py): off
+      alpha: [1.0, 1.0]  # 1: none (config/nav2.yaml and calibrate's params.yaml set it)
+      tau: [1.25, 1.25]  # [s]
     l1:  # the l1 mode only (kobuki_mrac/core/l1.py); the defaults
       omega_c: [0.5, 2.0]  # low-pass C bandwidth (v, w) [rad/s]
       sigma_max: [0.5, 2.0]

@@ -31,8 +31,12 @@ twin's free run on the held-out rest (``--hold-out``, default the last 30 %), an
 ``--out``:
 
 - ``params.yaml``: ``mrac_compensator.theta0`` and the twin for ``fake_kobuki`` (``theta``,
-  ``command_delay``), as ``kobuki_mrac tune`` writes it;
-- ``report.json``: theta, delay, fit figures, excitation verdicts, held-out R^2, the run;
+  ``command_delay``), as ``kobuki_mrac tune`` writes it, and the creep of the firmware wheel
+  loops' integral (``mrac_compensator.integral.*``, identified on the same part of the run,
+  :func:`kobuki_mrac.core.wheel_integral.fit_wheel_integral`; not written when it does not
+  fit: DC gain outside 0.8-1.25, or most of the response in the lag) for the drop-in mode;
+- ``report.json``: theta, delay, fit figures, excitation verdicts, held-out R^2, the creep,
+  the run;
 - ``bag/``: the recording; ``path.png``, ``held_out.png``: the path in the square, the twin's
   free run against the measurement on the held-out part.
 
@@ -53,9 +57,12 @@ import os
 import sys
 import time
 
+import numpy as np
+
 from kobuki_mrac.app import topics
 from kobuki_mrac.app.calibration import r2, refusal, twin_free_run
 from kobuki_mrac.app.excitation import ExcitationPlanner, ExcitationPolicy, Geofence
+from kobuki_mrac.core.wheel_integral import fit_wheel_integral
 from kobuki_mrac.tools.common import output_dir, tool_main, ToolParser, UserError, write_json
 
 __all__ = ['main', 'build_parser', 'run', 'identify_run', 'CalibrationResult', 'PACKET']
@@ -72,7 +79,7 @@ _TAIL = 1.0
 _LOCKSTEP_STALE = 2.0
 
 
-def identify_run(bag, end=None, source=''):
+def identify_run(bag, end=None):
     """
     Identify theta and the delay from a bag: the one call into the identification.
 
@@ -85,23 +92,60 @@ def identify_run(bag, end=None, source=''):
         The recorded bag.
     end : float, optional
         Use the messages up to this time after the first one [s] (the rest is held out).
-    source : str
-        Named in the params file's header.
 
     Returns
     -------
     tuple
-        ``(Identification, params_yaml_text, delay_packets)``.
+        ``(Identification, delay_packets)``.
 
     """
-    from kobuki_mrac.bag import tune
     from kobuki_mrac.bag.identify import identify
     from kobuki_mrac.bag.series import read_series
     series = read_series(bag, cmd_topic='/' + topics.CMD_VEL, odom_topic='/' + topics.ODOM,
                          end=end)
     ident = identify(series, delay='auto', timeout='auto')
     packets = int(round(ident.delay / PACKET))
-    return ident, tune.params_yaml(ident.theta, packets, source), packets
+    return ident, packets
+
+
+#: the DC gain of an identified creep outside this range means the data do not fit its model
+CREEP_DC_GAIN = (0.8, 1.25)
+#: a creep's time constant is at least this many times the first-order fit's of its channel
+CREEP_TIME_SCALES = 3.0
+
+
+def _creep(samples, packets, time_constants, progress):
+    """
+    Return ``(fit, why)``: the wheel loops' creep, and why it is not written (or None).
+
+    A creep is a second, slower time scale: its ``tau`` must be at least
+    :data:`CREEP_TIME_SCALES` times the first-order fit's time constant of the same channel
+    (``time_constants``: ``tau_v``, ``tau_w``). On a first-order base the fit has two exact
+    answers (the fast part or the lag) and finds the base's own time constant as ``tau``.
+    """
+    dt = float(np.median(np.diff(samples[:, 0])))
+    try:
+        fit = fit_wheel_integral(samples[:, 6:8], samples[:, 4:6], dt, packets)
+    except ValueError as exc:
+        why = f'no creep identified ({exc})'
+        fit = None
+    else:
+        lo, hi = CREEP_DC_GAIN
+        why = None
+        if not all(lo <= g <= hi for g in fit.dc_gain):
+            why = (f'the DC gain of its fit is {fit.dc_gain[0]:.3f} / {fit.dc_gain[1]:.3f}, '
+                   f'outside {lo:g}-{hi:g}')
+        elif any(t < CREEP_TIME_SCALES * time_constants[k]
+                 for t, k in zip(fit.model.tau, ('tau_v', 'tau_w'))):
+            why = (f'its time constants {fit.model.tau[0]:.2f} / {fit.model.tau[1]:.2f} s are not '
+                   f'{CREEP_TIME_SCALES:g} x the base\'s own ({time_constants["tau_v"]:.2f} / '
+                   f'{time_constants["tau_w"]:.2f} s): no second, slower time scale')
+        elif min(fit.alpha_fit) < 0.5:
+            why = (f'the lag carries most of the response (alpha {fit.alpha_fit[0]:.2f} / '
+                   f'{fit.alpha_fit[1]:.2f}): no fast part plus a creep')
+    if why:
+        progress(f"calibrate: the wheel loops' creep is not written: {why}")
+    return fit, why
 
 
 class CalibrationResult:
@@ -312,7 +356,6 @@ def _drive(opts, policy, bag_path, progress, observe=None):
         for n in nodes:
             n.destroy_node()
         rclpy.try_shutdown(context=ctx)
-    import numpy as np
     return np.array(driver.rows, dtype=float)
 
 
@@ -370,7 +413,7 @@ def run(opts, progress=None, observe=None):
         What was identified and written.
 
     """
-    import numpy as np
+    from kobuki_mrac.bag.tune import params_yaml
 
     if progress is None:
         def progress(line):
@@ -390,8 +433,11 @@ def run(opts, progress=None, observe=None):
         t = samples[:, 0]
         t_split = t[0] + (1.0 - opts.hold_out) * (t[-1] - t[0])
         split = int(len(t) - (t >= t_split).sum())
-        ident, params_text, packets = identify_run(bag, end=t_split - t[0],
-                                                   source=os.path.abspath(opts.out))
+        ident, packets = identify_run(bag, end=t_split - t[0])
+        creep, creep_why = _creep(samples[:split], packets, ident.theta.time_constants(),
+                                  progress)
+        params_text = params_yaml(ident.theta, packets, os.path.abspath(opts.out),
+                                  creep.model if creep_why is None else None)
         pv, pw = twin_free_run(ident.theta, packets, t[split:], samples[split:, 4],
                                samples[split:, 5], samples[split:, 6], samples[split:, 7])
         held = {'v': r2(samples[split:, 4], pv), 'w': r2(samples[split:, 5], pw)}
@@ -415,6 +461,10 @@ def run(opts, progress=None, observe=None):
                          'free_run_r2': held, 'twin': 'theta model with the identified command '
                          'delay, driven by the recorded commands from the measured start'},
             'warnings': list(ident.warnings),
+            'integral': {'written': False, 'reason': creep_why} if creep is None else {
+                'alpha': list(creep.model.alpha), 'tau': list(creep.model.tau),
+                'dc_gain': list(creep.dc_gain), 'alpha_fit': list(creep.alpha_fit),
+                'written': creep_why is None, 'reason': creep_why},
             'run': {'samples': int(len(samples)), 'duration': float(t[-1] - t[0]),
                     'square': policy.side, 'margin': policy.margin,
                     'max_abs_x': float(max(abs(p[0]) for p in loc)),
@@ -431,6 +481,10 @@ def run(opts, progress=None, observe=None):
         f = ident.channels[ch]
         print(f'  {ch}: excitation {f["verdict"]}; free-run R^2 {f["free_run"]["r2"]:.4f} '
               f'(identification part), {held[ch]:.4f} (held-out twin)')
+    if creep_why is None:
+        m = creep.model
+        print(f"  wheel loops' creep: alpha {m.alpha[0]:.3f} / {m.alpha[1]:.3f}, "
+              f'tau {m.tau[0]:.2f} / {m.tau[1]:.2f} s (integral.* for the drop-in mode)')
     for w in ident.warnings:
         print(f'warning: {w}')
     print(os.path.abspath(opts.out))

@@ -38,6 +38,7 @@ from kobuki_mrac.core.model import KobukiLimits
 from kobuki_mrac.core.mrac import MracGains
 from kobuki_mrac.core.rls import RlsGains
 from kobuki_mrac.core.trajectory import Circle, Lemniscate, Line, RoundedSquare
+from kobuki_mrac.core.wheel_integral import WheelIntegral
 from kobuki_mrac.core.wheels import (floor, Payload, pid_preset, PID_PRESETS, PlantChange,
                                      WheelPlant)
 
@@ -45,7 +46,7 @@ __all__ = ['DEFAULT_SCENARIO', 'NODE_NAMES', 'TRAJECTORY_CLASSES', 'trajectory_k
            'shape_fields', 'trajectory_parameters', 'limits_parameters', 'effects_parameters',
            'scenario_parameters', 'flatten', 'file_parameters', 'DRIVER_COMMAND_TIMEOUT',
            'wheel_plant_parameters', 'build_wheel_plant', 'gains_parameters',
-           'gains_from_parameters', 'l1_from_parameters']
+           'gains_from_parameters', 'l1_from_parameters', 'integral_from_parameters']
 
 #: the scenario the tools run by default
 DEFAULT_SCENARIO = 'kobuki-eight'
@@ -344,6 +345,24 @@ def l1_from_parameters(values):
 
     """
     return L1Gains(**_fields_of(values, 'l1', L1Gains))
+
+
+def integral_from_parameters(values):
+    """
+    Build the creep of the wheel loops' integral from the ``integral.*`` values.
+
+    Parameters
+    ----------
+    values : dict
+        Dotted parameter names to values.
+
+    Returns
+    -------
+    WheelIntegral
+        A field the values do not state keeps its default (``alpha = 1``: no inverse).
+
+    """
+    return WheelIntegral(**_fields_of(values, 'integral', WheelIntegral))
 
 
 def flatten(params, prefix=''):

@@ -88,7 +88,44 @@ def test_calibrate_round_trip_lockstep(tmp_path):
     fresh, _ = _calibrate(tmp_path, 'fresh', '--duration', '30', '--seed', '7', fake_seed=11)
     r2v, r2w = _fresh_r2(res, fresh)
     assert r2v >= 0.95 and r2w >= 0.95, (r2v, r2w)  # measured 0.9996, 0.9998
+    # the theta model has no wheel integral: the creep's fit finds the plant's own time
+    # constant (measured 0.455 / 0.455 s, alpha_fit 0.46 / 0.17: a first-order base fits
+    # either way), no second time scale, so none is written
+    assert rep['integral']['written'] is False
+    assert 'integral' not in p['mrac_compensator']['ros__parameters']
+    assert rep['integral']['tau'] == pytest.approx([0.5 / 1.1, 0.4 / 0.9], rel=0.1)
+    assert any('creep is not written' in ln and 'no second, slower time scale' in ln
+               for ln in lines), lines
     print(f'fresh-run free-run R^2 of the twin: v {r2v:.4f}, w {r2w:.4f}')
+
+
+def test_calibrate_identifies_the_wheel_loops_creep(tmp_path):
+    """
+    On the wheel-level fake base calibrate writes the creep that the drop-in preset carries.
+
+    The preset's values are the bench's fit of a simulated calibration run without ROS
+    (``identify_wheel_integral``, alpha 0.792 / 0.782, tau 1.38 / 1.46 s); over the topics, in
+    lockstep, 60 s with the hold-out, the fit is on 70 % of the run.
+    """
+    import yaml
+
+    from kobuki_mrac.core.velocity_profiles import dropin_integral
+    from kobuki_mrac.core.wheel_integral import WheelIntegral
+    path = tmp_path / 'wheels.yaml'
+    path.write_text('fake_kobuki:\n  ros__parameters:\n    plant: wheels\n'
+                    '    effects: kobuki\n    seed: 3\n')
+    from kobuki_mrac.calibrate import run
+    run(_opts('--square', '1.0', '--out', str(tmp_path / 'w'), '--fake', 'lockstep',
+              '--fake-params', str(path), '--duration', '60'), progress=lambda line: None)
+    p = yaml.safe_load((tmp_path / 'w' / 'params.yaml').read_text())
+    got = WheelIntegral(**p['mrac_compensator']['ros__parameters']['integral'])
+    want = dropin_integral()
+    assert got.alpha == pytest.approx(want.alpha, abs=0.03), got
+    assert got.tau == pytest.approx(want.tau, rel=0.25), got
+    rep = json.loads((tmp_path / 'w' / 'report.json').read_text())
+    # measured over the topics: alpha 0.784 / 0.760, tau 1.23 / 1.23 s
+    assert rep['integral']['written'] is True and rep['integral']['reason'] is None
+    assert rep['integral']['dc_gain'] == pytest.approx([1.0, 1.0], abs=0.05)
 
 
 def test_calibrate_real_time(tmp_path):

@@ -36,13 +36,22 @@ MEASURED = {
 }
 
 
-#: measured on the wheel-level base (the default of the benchmark), MRAC / pass-through (v, w):
-#: under 1 on every channel (never worse), over the targets on every profile
+#: measured on the wheel-level base with the drop-in settings (config/nav2.yaml: the inverse of
+#: the wheel loops' creep, no adaptive law), compensator / pass-through (v, w): under 1 on every
+#: channel (never worse), the targets met but on the teleop steps (the floor is above them)
 MEASURED_WHEELS = {
-    ('nav2-ramps', False): (0.811, 0.565), ('nav2-ramps', True): (0.824, 0.533),
-    ('rotate-in-place', False): (0.912, 0.577), ('rotate-in-place', True): (0.995, 0.553),
-    ('stop-and-go', False): (0.813, 1.0), ('stop-and-go', True): (0.822, 1.0),
-    ('teleop-steps', False): (0.976, 0.939), ('teleop-steps', True): (0.952, 0.961),
+    ('nav2-ramps', False): (0.249, 0.373), ('nav2-ramps', True): (0.216, 0.262),
+    ('rotate-in-place', False): (0.840, 0.261), ('rotate-in-place', True): (0.953, 0.198),
+    ('stop-and-go', False): (0.205, 1.0), ('stop-and-go', True): (0.185, 1.0),
+    ('teleop-steps', False): (0.818, 0.903), ('teleop-steps', True): (0.870, 0.908),
+}
+#: ... and the MRAC behind the same inverse (the ``adaptive`` column): worse on every requested
+#: channel (before the inverse, with the hand-off instead: 0.81 / 0.56 on nav2-ramps)
+ADAPTIVE_WHEELS = {
+    ('nav2-ramps', False): (0.946, 0.577), ('nav2-ramps', True): (0.630, 0.367),
+    ('rotate-in-place', False): (0.642, 0.467), ('rotate-in-place', True): (0.928, 0.359),
+    ('stop-and-go', False): (0.494, 1.0), ('stop-and-go', True): (0.495, 1.0),
+    ('teleop-steps', False): (0.922, 0.994), ('teleop-steps', True): (0.930, 0.929),
 }
 #: ... and the oracle (WheelOracle: the true base's state, one request ahead) on the requested
 #: channels (its unrequested ones are no bound: its v corrections stir w)
@@ -62,18 +71,20 @@ def results():
 
 @pytest.fixture(scope='module')
 def wheel_results():
-    """Run the benchmark on the wheel-level base (what the README reports)."""
-    return vp.benchmark()
+    """Run the benchmark on the wheel-level base, the drop-in settings (the README's table)."""
+    return vp.benchmark(mode=vp.DROPIN_MODE, integral=vp.dropin_integral())
 
 
 def test_wheel_plant_numbers_are_what_was_measured(wheel_results):
     """
-    Check the wheel-level base: never worse than the pass-through, every target missed.
+    Check the wheel-level base: never worse than the pass-through, targets met but teleop.
 
-    Bounds: 1.5x the measured ratios on requested channels (a 2x regression fails), and the
-    rule itself (<= 1) everywhere; the unrequested channels measured 0.91, 0.99 (v while
-    rotating in place: the command is zero, the rest is the encoder resolution) and 1.00 (w on
-    stop-and-go: the gyro's noise and bias, no command).
+    Bounds: 1.5x the measured ratios on requested channels (a 2x regression fails), the
+    targets themselves where they were met, and the rule (<= 1) everywhere; the unrequested
+    channels measured 0.84, 0.95 (v while rotating in place: the command is zero, the rest is
+    the encoder resolution and the wheel loops' tick dither) and 1.00 (w on stop-and-go: the
+    gyro's noise and bias, no command). The MRAC behind the same inverse: within 1.5x of its
+    measured ratios and worse than the inverse alone on every requested channel.
     """
     assert [(r.profile, r.payload) for r in wheel_results] == list(MEASURED_WHEELS)
     for r in wheel_results:
@@ -82,7 +93,12 @@ def test_wheel_plant_numbers_are_what_was_measured(wheel_results):
             assert got <= 1.0, (r.profile, r.payload, r.ratio)
             if req:
                 assert got <= 1.5 * m, (r.profile, r.payload, r.ratio)
-        assert r.status == 'MISS'
+        assert r.status == ('MISS' if r.profile == 'teleop-steps' else 'PASS'), r
+        for got, m, alone, req in zip(r.ratio_adaptive, ADAPTIVE_WHEELS[(r.profile, r.payload)],
+                                      r.ratio, r.requested):
+            assert got == pytest.approx(m, rel=0.5)
+            if req:
+                assert got > alone
 
 
 def test_wheel_oracle_bounds_and_the_floor(wheel_results):

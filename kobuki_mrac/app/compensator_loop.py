@@ -50,6 +50,7 @@ from kobuki_mrac.core.l1 import L1Gains
 from kobuki_mrac.core.model import KobukiLimits, Theta
 from kobuki_mrac.core.mrac import MracCompensator, MracGains
 from kobuki_mrac.core.rls import RlsGains
+from kobuki_mrac.core.wheel_integral import WheelIntegral
 
 __all__ = ['CompensatorLoop', 'MracConfig', 'Command', 'Telemetry', 'ZeroTimer', 'THETA_NAMES',
            'THETA_C_NAMES', 'STATUS_NAMES']
@@ -76,6 +77,7 @@ class MracConfig(NamedTuple):
     suspect_hold: float
     supervisor: SupervisorParams
     l1: L1Gains = None
+    integral: WheelIntegral = None
 
 
 class Command(NamedTuple):
@@ -143,7 +145,8 @@ class CompensatorLoop:
         # behind a velocity source a channel requested at zero is not driven (MracCompensator)
         self.compensator = MracCompensator(cfg.theta0, cfg.mode, cfg.gains, cfg.rls,
                                            cfg.limits, cfg.dt,
-                                           hold_unrequested=requests is not None, l1=cfg.l1)
+                                           hold_unrequested=requests is not None, l1=cfg.l1,
+                                           integral=cfg.integral)
         self.supervisor = AdaptationSupervisor(cfg.supervisor, cfg.dt)
         self.odom = sync.StampedBuffer(capacity=100)
         self._pending = None  # (stamp_ns, frame, (v_c, w_c)) waiting for its odometry
@@ -197,6 +200,8 @@ class CompensatorLoop:
             comp.set_rls_gains(cfg.rls)
         if cfg.l1 != old.l1:
             comp.set_l1_gains(cfg.l1 if cfg.l1 is not None else L1Gains())
+        if cfg.integral != old.integral:
+            comp.set_integral(cfg.integral)
         if cfg.mode != old.mode:
             comp.mode = cfg.mode
             comp.resume(self.measured())

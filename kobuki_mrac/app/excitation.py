@@ -34,6 +34,9 @@ plan degenerates to spins, and the calibration refuses the run (the v channel is
 
 :class:`Geofence` is the hard limit: the tool stops the base and aborts the run as soon as the
 odometry leaves the square itself. Everything here is ROS-free and deterministic for a seed.
+:func:`identify_wheel_integral` drives the excitation on a simulated base and identifies its
+wheel loops' creep from it (what ``kobuki_mrac calibrate`` writes as ``integral.*``), for the
+benchmarks.
 """
 
 from dataclasses import dataclass
@@ -42,7 +45,10 @@ from typing import NamedTuple
 
 import numpy as np
 
+from kobuki_mrac.core.wheel_integral import fit_wheel_integral
+
 __all__ = ['ExcitationPolicy', 'Geofence', 'ExcitationPlanner', 'PlannedCommand',
+           'identify_wheel_integral',
            'KOBUKI_V_MAX', 'KOBUKI_W_MAX', 'KOBUKI_ACCEL', 'KOBUKI_ALPHA']
 
 #: the Kobuki's own limits: the excitation stays below each
@@ -281,3 +287,45 @@ class ExcitationPlanner:
         self._cmd = (v, w)
         done = kind == 'stop' and v == 0.0 and w == 0.0
         return PlannedCommand(v, w, kind, done)
+
+
+def identify_wheel_integral(base, policy=None, delay=1):
+    """
+    Drive the calibration's excitation on a simulated base and identify its wheel loops' creep.
+
+    The commands of :class:`ExcitationPlanner` go straight to the base, one per odometry
+    sample, as ``kobuki_mrac calibrate`` sends them; the fit is
+    :func:`kobuki_mrac.core.wheel_integral.fit_wheel_integral` on the whole run.
+
+    Parameters
+    ----------
+    base : object
+        ``command(t, v, w)``, ``step(dt)``, ``measure()`` (a ``KobukiBase`` or ``WheelBase``),
+        at rest.
+    policy : ExcitationPolicy, optional
+        The run (default: the calibration's defaults, 60 s in a 1 m square, seed 0).
+    delay : int
+        Command delay assumed by the fit [samples].
+
+    Returns
+    -------
+    kobuki_mrac.core.wheel_integral.WheelIntegralFit
+        The identified creep.
+
+    """
+    pol = policy if policy is not None else ExcitationPolicy()
+    plan = ExcitationPlanner(pol, Geofence(0.0, 0.0, 0.0, pol.side / 2.0))
+    dt = pol.dt
+    u, y = [], []
+    t = 0.0
+    for _ in range(int(round(pol.duration / dt)) + 1000):  # the final stop ramp included
+        m = base.measure()
+        c = plan.command(t, m.x, m.y, m.yaw, m.v)
+        base.command(t, c.v, c.w)
+        u.append((c.v, c.w))
+        y.append((m.v, m.w))
+        if c.done:
+            break
+        base.step(dt)
+        t += dt
+    return fit_wheel_integral(u, y, dt, delay)

@@ -189,10 +189,16 @@ def markdown_report(results):
     vel = results.get('velocity')
     if vel:
         parts.append('## Velocity tracking behind a velocity source (drop-in mode)\n')
+        integ = vel.get('integral')
+        fit = ('' if not integ else
+               f" (here alpha {integ['alpha'][0]:.3f} / {integ['alpha'][1]:.3f}, tau "
+               f"{integ['tau'][0]:.2f} / {integ['tau'][1]:.2f} s)")
         parts.append('RMS of the measured minus the requested velocity (requested shifted by '
-                     'the one-packet delay), MRAC over pass-through, on the wheel-level base '
-                     'with every Kobuki effect on (the drop-in settings of config/nav2.yaml; '
-                     "the compensator's law, without the supervisor's warm-up). Oracle: "
+                     'the one-packet delay), compensator over pass-through, on the wheel-level '
+                     'base with every Kobuki effect on, the drop-in settings of '
+                     "config/nav2.yaml: the inverse of the wheel loops' creep, identified "
+                     f'first on a calibration run of its own{fit}, no adaptive law; the '
+                     'MRAC behind the same inverse for comparison. Oracle: '
                      "predictive control on the true base's state, one request ahead; floor: "
                      'a perfect base behind a compensator that does not predict the requests '
                      '(each change of the request one sample late). Both as ratios to the '

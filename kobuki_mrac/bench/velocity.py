@@ -14,7 +14,8 @@
 
 """Section ``velocity``: velocity tracking of the drop-in mode, as bench targets."""
 
-from kobuki_mrac.core.velocity_profiles import bench_section
+from kobuki_mrac.app.excitation import identify_wheel_integral
+from kobuki_mrac.core.velocity_profiles import bench_section, benchmark, DROPIN_MODE, wheel_base
 
 __all__ = ['run_velocity']
 
@@ -22,6 +23,10 @@ __all__ = ['run_velocity']
 def run_velocity(log=None):
     """
     Run the velocity-tracking benchmark (:func:`kobuki_mrac.core.velocity_profiles.benchmark`).
+
+    The drop-in settings (``config/nav2.yaml``): the inverse of the wheel loops' creep,
+    identified first on a calibration run of its own on the wheel-level base (seed 0, no
+    payload: a robot is calibrated once, then loaded), never on the profiles.
 
     Parameters
     ----------
@@ -32,10 +37,17 @@ def run_velocity(log=None):
     -------
     dict
         ``targets``, ``results`` and ``markdown`` of
-        :func:`kobuki_mrac.core.velocity_profiles.bench_section`.
+        :func:`kobuki_mrac.core.velocity_profiles.bench_section`, and ``integral``: the
+        identified creep (``alpha``, ``tau``, ``dc_gain`` per channel).
 
     """
-    res = bench_section()
+    fit = identify_wheel_integral(wheel_base(False, 0))
+    if log:
+        log(f'creep identified on a calibration run: alpha {fit.model.alpha}, '
+            f'tau {fit.model.tau} s, DC gain {fit.dc_gain}')
+    res = bench_section(benchmark(mode=DROPIN_MODE, integral=fit.model))
+    res['integral'] = {'alpha': list(fit.model.alpha), 'tau': list(fit.model.tau),
+                       'dc_gain': list(fit.dc_gain)}
     if log:
         for t in res['targets']:
             log(f'{t["target"]}: {t["value"]} {t["status"]}')

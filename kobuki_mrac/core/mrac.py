@@ -62,6 +62,7 @@ from kobuki_mrac.core.fields import documented
 from kobuki_mrac.core.l1 import L1Gains, L1Law
 from kobuki_mrac.core.model import accel_limit, KobukiLimits, saturate, Theta, zoh_ideal_tuple
 from kobuki_mrac.core.rls import make_estimator, RlsGains
+from kobuki_mrac.core.wheel_integral import IntegralInverse
 
 __all__ = ['MODES', 'MracGains', 'CompensatorOutput', 'MracCompensator', 'lyapunov_p',
            'PAPER_GAINS']
@@ -307,11 +308,18 @@ class MracCompensator:
         sent; the reference model follows the zero request.
     l1 : L1Gains, optional
         Settings of the ``l1`` mode (:mod:`kobuki_mrac.core.l1`).
+    integral : WheelIntegral, optional
+        The creep of the firmware wheel loops' integral, inverted between the law and the
+        limits (:mod:`kobuki_mrac.core.wheel_integral`); None or ``alpha = 1``: no inverse.
+        The law, its reference model's hedging and the estimator see the command the base's
+        fast part answers (``alpha u + (1 - alpha) z``), the limits the command sent. With
+        ``hold_unrequested`` the inverse still acts on a channel requested at zero: after a
+        stop it sends the reverse drive that unwinds the firmware's integral.
 
     """
 
     def __init__(self, theta0, mode='mrac', gains=None, rls=None, limits=None, dt=0.02,
-                 excitation_every=25, hold_unrequested=False, l1=None):
+                 excitation_every=25, hold_unrequested=False, l1=None, integral=None):
         if mode not in MODES:
             raise ValueError(f'unknown mode {mode!r}; known: {", ".join(MODES)}')
         if not (math.isfinite(dt) and dt > 0.0):
@@ -324,8 +332,23 @@ class MracCompensator:
         self.excitation_every = int(excitation_every)
         self.hold_unrequested = bool(hold_unrequested)
         self.l1 = L1Law(l1 if l1 is not None else L1Gains(), self.dt)
+        self.integral = None
+        self.set_integral(integral)
         self.set_gains(gains if gains is not None else MracGains())
         self.reset()
+
+    def set_integral(self, model):
+        """
+        Set (or remove) the inverse of the wheel loops' creep; its state starts empty.
+
+        Parameters
+        ----------
+        model : WheelIntegral or None
+            The creep; None or ``alpha = 1`` on both channels: no inverse.
+
+        """
+        self.integral = IntegralInverse(model, self.dt) \
+            if model is not None and model.enabled else None
 
     def set_gains(self, gains):
         """
@@ -422,6 +445,9 @@ class MracCompensator:
         # 1 + d steps ago, d the input delay (the RLS's delay_steps)
         self._hist = deque(maxlen=1 + self._delay_max())
         self._u_sent = (0.0, 0.0)
+        self._u_eff = (0.0, 0.0)  # what the base's fast part answers of it (the estimator's)
+        if self.integral is not None:
+            self.integral.reset()
         self._handoff_lp = [0.0, 0.0]  # low-pass of the correction (what the base took over)
         self._sat_run = 0  # consecutive saturated commands
         self.l1.reset()
@@ -530,7 +556,7 @@ class MracCompensator:
         # would teach it a 5 s time constant; the MRAC has the supervisor for that)
         if adapt and self._last is not None and not (
                 l1 and self._sat_run and self._sat_run * self.dt >= self.l1.gains.freeze_after):
-            self.rls.update(t, (v, w), self._u_sent)
+            self.rls.update(t, (v, w), self._u_eff)
         rls_t = self.rls.theta_tuple
         fb = self._fallback
         if fb is not None:
@@ -636,6 +662,10 @@ class MracCompensator:
                     self._handoff_lp[1] = 0.0
         if not (isfinite(u1) and isfinite(u2)):
             u1, u2 = 0.0, 0.0
+        inv = self.integral
+        if inv is not None:  # the law's command is what the fast part should see
+            ue1, ue2 = u1, u2
+            u1, u2 = inv.command((u1, u2))
         lim = self.limits
         if lim.a_max is not None or lim.a_min is not None or lim.alpha_max is not None \
                 or lim.alpha_min is not None:
@@ -650,6 +680,11 @@ class MracCompensator:
             s1, s2 = u1, u2
         s1, s2, scale = saturate(s1, s2, lim)
         saturated = scale > 1.0 or s1 != u1 or s2 != u2
+        sent = (s1, s2)
+        if inv is not None:  # from here on in the fast part's terms
+            s1, s2 = inv.effective(sent)
+            u1, u2 = ue1, ue2
+            inv.advance(sent)
         # reference model, exact over the period, hedged by what the limits removed: the
         # command cut by (s - u) moves the plant by beta (s - u) less at the next sample
         if passing:
@@ -661,9 +696,10 @@ class MracCompensator:
         self._sat_run = self._sat_run + 1 if saturated else 0
         self._last = ((v, w), (vc, wc), (s1, s2), saturated)
         self._hist.append(self._last)
-        self._u_sent = (s1, s2)
+        self._u_sent = sent
+        self._u_eff = (s1, s2)
         self._k += 1
         if self.excitation_every > 0 and self._k % self.excitation_every == 0:
             self._exc = self.rls.excitation()
-        return CompensatorOutput(s1, s2, vm, wm, rls_t if uses_rls else self._theta0_t,
+        return CompensatorOutput(sent[0], sent[1], vm, wm, rls_t if uses_rls else self._theta0_t,
                                  theta_c, saturated, adapting, self._exc)

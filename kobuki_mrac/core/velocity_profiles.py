@@ -36,7 +36,7 @@ Metric: RMS over the profile of ``measured(t) - requested(t - delay)`` for v and
 separately, ``delay`` = the base's one-packet command delay (the request in force one packet
 earlier: no controller can undo the transport delay). ``measured`` is what the base reports
 (encoder and gyro odometry with :meth:`BaseEffects.kobuki`), so the encoder quantization and
-the gyro noise are in both numbers. Targets: MRAC / pass-through <= 0.3 on every
+the gyro noise are in both numbers. Targets: compensator / pass-through <= 0.3 on every
 profile with a 5 kg payload (theta1 x 2.4, theta2 x 2.0: :data:`scenarios.PAYLOAD_FACTORS`),
 <= 0.5 without, and never > 1. A channel that is never requested (w on ``stop-and-go``, v on
 ``rotate-in-place``) has only noise and coupling to follow: it is judged by the "never worse"
@@ -52,12 +52,15 @@ state and the command delay known, saturated at the velocity limits; on the whee
 (:class:`WheelOracle`, which has no inverse in closed form) a receding-horizon least-squares
 controller on the true base's exact state, with the request one packet ahead (what the metric's
 delay shift allows). Neither is a controller one can build (they know the truth), but they show
-what the base and its limits leave possible. A second reference, :func:`request_floor`, needs no
-plant: a command answers a request from the next sample on, one sample later than the metric's
-shift, so a compensator that does not predict the requests misses every change of the held
-request by one sample, even on a perfect base. On unpredictable steps (``teleop-steps``) that
-floor binds every causal compensator: measured 0.63 / 0.56 of the pass-through without payload,
-0.58 / 0.52 with it, above the targets.
+what the base and its limits leave possible; the wheel oracle is no optimum, though (its move
+penalty, its response measured at one operating point): the drop-in settings, the inverse of
+the wheel loops' creep (:mod:`kobuki_mrac.core.wheel_integral`), are ahead of it on v behind
+ramps (0.25 against 0.38 of the pass-through on ``nav2-ramps``). A second reference,
+:func:`request_floor`, needs no plant: a command answers a request from the next sample on,
+one sample later than the metric's shift, so a compensator that does not predict the requests
+misses every change of the held request by one sample, even on a perfect base. On
+unpredictable steps (``teleop-steps``) that floor binds every causal compensator: measured
+0.63 / 0.56 of the pass-through without payload, 0.58 / 0.52 with it, above the targets.
 
 ``python -m kobuki_mrac.core.velocity_profiles`` prints the table with PASS/MISS per profile;
 :func:`bench_section` returns it in the form of ``kobuki_mrac bench``'s targets.
@@ -76,16 +79,18 @@ from kobuki_mrac.core.mrac import MracCompensator, MracGains
 from kobuki_mrac.core.request_ramp import on_ramp
 from kobuki_mrac.core.rls import RlsGains
 from kobuki_mrac.core.scenarios import PAYLOAD, PAYLOAD_FACTORS
+from kobuki_mrac.core.wheel_integral import WheelIntegral
 from kobuki_mrac.core.wheels import Payload, WheelBase, WheelPlant
 
 __all__ = ['OracleController', 'WheelOracle', 'request_floor', 'bench_section', 'PROFILE_NAMES',
            'Profile', 'profiles', 'held_request', 'requested_on_ramp', 'TrackRun', 'track',
            'tracking_rms',
            'ProfileResult', 'benchmark', 'kobuki_base', 'payload_theta', 'dropin_gains',
-           'format_table', 'TARGET_PAYLOAD', 'TARGET_NOMINAL', 'main']
+           'format_table', 'TARGET_PAYLOAD', 'TARGET_NOMINAL', 'main', 'DROPIN_MODE',
+           'dropin_integral', 'wheel_base']
 
 PROFILE_NAMES = ('nav2-ramps', 'rotate-in-place', 'stop-and-go', 'teleop-steps')
-#: ratio MRAC / pass-through required on every requested channel with the payload
+#: ratio compensator / pass-through required on every requested channel with the payload
 TARGET_PAYLOAD = 0.3
 #: ... and without it
 TARGET_NOMINAL = 0.5
@@ -399,9 +404,11 @@ class WheelOracle:
     change is the base's own, measured once at an operating point. The command is cut to the
     limits, and the int16 encoding's dead zones are respected (a command is sent as it is, as a
     straight line or as a pure rotation, whichever the prediction says is best). It is no
-    controller one can build (it knows the true plant and one request ahead), but it bounds what
-    any compensator can reach on the metric's requested channels. Not on an unrequested one: its
-    corrections of v stir w through the firmware's tick-quantized wheel loops (stop-and-go).
+    controller one can build (it knows the true plant and one request ahead), and it shows what
+    predictive control on the true state reaches with these settings; no optimum (the inverse
+    of the wheel loops' creep is ahead of it on v behind ramps), and no reference on an
+    unrequested channel: its corrections of v stir w through the firmware's tick-quantized
+    wheel loops (stop-and-go).
 
     Parameters
     ----------
@@ -595,13 +602,15 @@ def kobuki_base(theta, seed):
 
 def dropin_gains():
     """
-    Return the compensator settings of the drop-in configuration (``config/nav2.yaml``).
+    Return the compensator gains of the drop-in configuration (``config/nav2.yaml``).
 
-    The robot settings of ``config/turtlebot2.yaml`` (a_m = 10 1/s, Gamma = 5, the default;
-    dead zone at the encoder noise level, sigma 0.5; RLS with the one-packet delay first,
-    searched among 0..3, forgetting 0.999, the default, and an error dead zone at 3x the noise)
-    with two changes for a Kobuki's wheel loops (measured on the wheel-level base, MRAC /
-    pass-through v / w on ``nav2-ramps`` without payload):
+    What its ``mode: mrac`` runs (the preset's mode is :data:`DROPIN_MODE`, the inverse of the
+    creep without an adaptive law: :func:`dropin_integral`). The robot settings of
+    ``config/turtlebot2.yaml`` (a_m = 10 1/s, Gamma = 5, the default; dead zone at the encoder
+    noise level, sigma 0.5; RLS with the one-packet delay first, searched among 0..3,
+    forgetting 0.999, the default, and an error dead zone at 3x the noise) with two changes for
+    a Kobuki's wheel loops (measured on the wheel-level base, MRAC / pass-through v / w on
+    ``nav2-ramps`` without payload):
 
     - no command-rate feedforward: its kick per change of ``u_c`` suits a base that answers as
       the first-order model does, and the factory wheel loop rings instead (a step gives 0.71,
@@ -626,6 +635,33 @@ def dropin_gains():
                       handoff=1.5)
     rls = RlsGains(error_dead_zone=(0.005, 0.01))
     return gains, rls
+
+
+#: the compensator's mode behind a velocity source (``config/nav2.yaml``): the request through
+#: the inverse of the wheel loops' creep, no adaptive law (:func:`dropin_integral`)
+DROPIN_MODE = 'kinematic'
+
+
+def dropin_integral():
+    """
+    Return the creep of ``config/nav2.yaml``: identified on the wheel-level base.
+
+    ``kobuki_mrac bench --sections velocity`` identifies it the way ``kobuki_mrac calibrate``
+    does on a robot (:func:`kobuki_mrac.app.calibration.identify_wheel_integral`: the
+    calibration's 60 s excitation, seed 0, no payload, the request straight to the base) and
+    runs the profiles with what it found; these are that fit, rounded (a test checks that they
+    agree). On the profiles (ratio to the pass-through, v / w, wheel-level base, these values):
+    the inverse alone 0.25 / 0.37 on ``nav2-ramps`` (0.22 / 0.26 with 5 kg), the MRAC behind
+    it 0.95 / 0.58 (0.63 / 0.37): the adaptive law's first-order reference model lags the
+    request by ``1 / a_m`` on every ramp, and the base behind the inverse is faster than that.
+
+    Returns
+    -------
+    WheelIntegral
+        ``alpha`` (v, w) and ``tau`` [s].
+
+    """
+    return WheelIntegral(alpha=(0.792, 0.782), tau=(1.378, 1.461))
 
 
 class ProfileResult(NamedTuple):
@@ -658,6 +694,9 @@ class ProfileResult(NamedTuple):
     ratio_floor : tuple of float
         :func:`request_floor` / pass-through per channel: what a perfect base behind a
         compensator that does not predict the requests reaches.
+    ratio_adaptive : tuple of float
+        When the compensator's mode is not ``mrac``: the ``mrac`` mode with the same settings
+        and inverse, over the pass-through (nan otherwise).
 
     """
 
@@ -672,6 +711,7 @@ class ProfileResult(NamedTuple):
     target: float
     status: str
     ratio_floor: tuple = (math.nan, math.nan)
+    ratio_adaptive: tuple = (math.nan, math.nan)
 
 
 def wheel_base(payload, seed):
@@ -696,7 +736,7 @@ def wheel_base(payload, seed):
 
 
 def benchmark(base_factory=None, seed=0, payloads=(False, True), names=PROFILE_NAMES,
-              gains=None, dt=0.02, delay_steps=1, plant='wheels'):
+              gains=None, dt=0.02, delay_steps=1, plant='wheels', mode='mrac', integral=None):
     """
     Run every profile with and without the payload, pass-through and with the compensator.
 
@@ -719,6 +759,13 @@ def benchmark(base_factory=None, seed=0, payloads=(False, True), names=PROFILE_N
     plant : str
         ``wheels`` (the default: :func:`wheel_base`, oracle :class:`WheelOracle`) or ``theta``
         (``base_factory`` on the theta plant, oracle :class:`OracleController`).
+    mode : str
+        The compensator's mode (``mrac``; ``kinematic`` is the pass-through, with
+        ``integral`` the inverse of the wheel loops' creep alone). Another mode than ``mrac``
+        is also run as ``mrac`` with the same settings (``ratio_adaptive``).
+    integral : WheelIntegral, optional
+        The creep the compensator inverts (:mod:`kobuki_mrac.core.wheel_integral`; None: none),
+        identified on a run of its own, never on the profiles.
 
     Returns
     -------
@@ -728,6 +775,7 @@ def benchmark(base_factory=None, seed=0, payloads=(False, True), names=PROFILE_N
     """
     factory = base_factory if base_factory is not None else kobuki_base
     plant_kind = plant
+    comp_mode = mode
     mg, rg = gains if gains is not None else dropin_gains()
     nominal = theta_set('kobuki_nominal')
     theta0 = nominal.scaled(_ESTIMATE_ERROR)
@@ -738,7 +786,9 @@ def benchmark(base_factory=None, seed=0, payloads=(False, True), names=PROFILE_N
         for payload in payloads:
             plant = payload_theta(nominal) if payload else nominal
             rms = {}
-            for mode in ('kinematic', 'mrac', 'oracle'):
+            runs = ('kinematic', 'mrac', 'oracle') + (('adaptive',) if comp_mode != 'mrac'
+                                                      else ())
+            for mode in runs:
                 if plant_kind == 'wheels':
                     base = wheel_base(payload, seed)
                 else:
@@ -747,21 +797,26 @@ def benchmark(base_factory=None, seed=0, payloads=(False, True), names=PROFILE_N
                     comp = WheelOracle(base, KobukiLimits(), prof, dt, preview=delay_steps)
                 elif mode == 'oracle':
                     comp = OracleController(base, KobukiLimits(), dt)
-                else:  # as the drop-in mode runs it
+                elif mode == 'kinematic':  # the pass-through: the request straight to the base
                     comp = MracCompensator(theta0, mode, mg, rg, KobukiLimits(), dt,
                                            hold_unrequested=True)
-                run = track(prof, base, comp, dt, ramp=mode == 'mrac')
+                else:  # as the drop-in mode runs it
+                    comp = MracCompensator(theta0, 'mrac' if mode == 'adaptive' else comp_mode,
+                                           mg, rg, KobukiLimits(), dt, hold_unrequested=True,
+                                           integral=integral)
+                run = track(prof, base, comp, dt, ramp=mode in ('mrac', 'adaptive'))
                 rms[mode] = tracking_rms(run, delay_steps)
             requested = (any(v != 0.0 for v in prof.v), any(w != 0.0 for w in prof.w))
             rms['floor'] = request_floor(prof, dt, delay_steps)
-            ratio, ratio_oracle, ratio_floor = (
+            rms.setdefault('adaptive', (math.nan, math.nan))
+            ratio, ratio_oracle, ratio_floor, ratio_adaptive = (
                 tuple(m / p if p > 0.0 else math.inf for m, p in zip(rms[k], rms['kinematic']))
-                for k in ('mrac', 'oracle', 'floor'))
+                for k in ('mrac', 'oracle', 'floor', 'adaptive'))
             target = TARGET_PAYLOAD if payload else TARGET_NOMINAL
             ok = all((r <= target) if req else (r <= 1.0) for r, req in zip(ratio, requested))
             out.append(ProfileResult(name, payload, prof.rate, rms['kinematic'], rms['mrac'],
                                      ratio, ratio_oracle, requested, target,
-                                     'PASS' if ok else 'MISS', ratio_floor))
+                                     'PASS' if ok else 'MISS', ratio_floor, ratio_adaptive))
     return out
 
 
@@ -780,16 +835,20 @@ def format_table(results):
         The table (a trailing ``*`` marks a channel never requested: judged by ratio <= 1).
 
     """
+    adaptive = any(math.isfinite(x) for r in results for x in r.ratio_adaptive)
     lines = ['| profile | payload | rate [Hz] | pass-through RMS v [m/s] / w [rad/s] | '
-             'MRAC RMS v / w | ratio v / w | oracle ratio v / w | floor ratio v / w | target | '
-             'status |',
-             '|---|---|---|---|---|---|---|---|---|---|']
+             'compensator RMS v / w | ratio v / w | '
+             + ('MRAC behind the same inverse, ratio v / w | ' if adaptive else '')
+             + 'oracle ratio v / w | floor ratio v / w | target | status |',
+             '|---|---|---|---|---|---|' + ('---|' if adaptive else '') + '---|---|---|---|']
     for r in results:
         rv, rw = (f'{x:.2f}' + ('' if req else '*') for x, req in zip(r.ratio, r.requested))
         lines.append(f'| `{r.profile}` | {"5 kg" if r.payload else "none"} | {r.rate:.0f} | '
                      f'{r.rms_pass[0]:.4f} / {r.rms_pass[1]:.4f} | '
                      f'{r.rms_mrac[0]:.4f} / {r.rms_mrac[1]:.4f} | {rv} / {rw} | '
-                     f'{r.ratio_oracle[0]:.2f} / {r.ratio_oracle[1]:.2f} | '
+                     + (f'{r.ratio_adaptive[0]:.2f} / {r.ratio_adaptive[1]:.2f} | '
+                        if adaptive else '')
+                     + f'{r.ratio_oracle[0]:.2f} / {r.ratio_oracle[1]:.2f} | '
                      f'{r.ratio_floor[0]:.2f} / {r.ratio_floor[1]:.2f} | '
                      f'<= {r.target:g} | **{r.status}** |')
     return '\n'.join(lines)
@@ -811,17 +870,21 @@ def bench_section(results=None):
         payload; ``results``: the rows as dicts; ``markdown``: :func:`format_table`.
 
     """
-    results = benchmark() if results is None else results
+    if results is None:
+        results = benchmark(mode=DROPIN_MODE, integral=dropin_integral())
     targets = []
     for r in results:
         req = [ch for ch, q in zip(('v', 'w'), r.requested) if q]
         note = (f'oracle (the true plant, one request ahead) '
                 f'{r.ratio_oracle[0]:.2f} / {r.ratio_oracle[1]:.2f}; floor without prediction '
                 f'{r.ratio_floor[0]:.2f} / {r.ratio_floor[1]:.2f}')
+        if math.isfinite(r.ratio_adaptive[0]):
+            note += (f'; the MRAC behind the same inverse {r.ratio_adaptive[0]:.2f} / '
+                     f'{r.ratio_adaptive[1]:.2f}')
         if len(req) < 2:
             note += '; unrequested channel judged by ratio <= 1'
         targets.append({
-            'target': (f'velocity tracking MRAC / pass-through on {r.profile} '
+            'target': (f'velocity tracking compensator / pass-through on {r.profile} '
                        f'({"5 kg payload" if r.payload else "no payload"})'),
             'value': [round(x, 4) for x in r.ratio], 'goal': f'<= {r.target:g} (v, w)',
             'status': r.status, 'note': note})
@@ -839,10 +902,10 @@ def main(argv=None):
         0 when every profile passes, 1 otherwise.
 
     """
-    results = benchmark()
+    results = benchmark(mode=DROPIN_MODE, integral=dropin_integral())
     print('Velocity tracking behind a velocity source: RMS of measured - requested (shifted by '
-          'the one-packet delay), KobukiBase with every Kobuki effect on, estimate 30 % / 20 % '
-          'off.')
+          'the one-packet delay), the wheel-level base with every Kobuki effect on, the drop-in '
+          'settings of config/nav2.yaml.')
     print(format_table(results))
     return 0 if all(r.status == 'PASS' for r in results) else 1
 

@@ -57,11 +57,13 @@ from kobuki_mrac.core.mrac import MODES, MracGains
 from kobuki_mrac.core.rls import RlsGains
 from kobuki_mrac.core.sim import KINEMATIC_CONTROLLERS, PLANTS
 from kobuki_mrac.core.trajectory import make_trajectory, TRAJECTORY_TYPES
+from kobuki_mrac.core.wheel_integral import WheelIntegral
 from kobuki_mrac.core.wheels import FLOORS, PID_PRESETS, WheelPlant
 from kobuki_mrac.nodes.parameters import dataclass_specs, Spec
 from kobuki_mrac.presets import (build_wheel_plant, DRIVER_COMMAND_TIMEOUT, effects_parameters,
-                                 gains_from_parameters, l1_from_parameters, limits_parameters,
-                                 shape_fields, wheel_plant_parameters)
+                                 gains_from_parameters, integral_from_parameters,
+                                 l1_from_parameters, limits_parameters, shape_fields,
+                                 wheel_plant_parameters)
 
 __all__ = ['DEFAULT_PERIOD', 'DEFAULT_TRAJECTORY',
            'limits_specs', 'build_limits', 'trajectory_kind_spec', 'trajectory_specs',
@@ -334,6 +336,7 @@ def mrac_specs():
     specs += dataclass_specs('mrac', g, values={'b_m': (0.0, 0.0)} if g.b_m is None else None)
     specs += dataclass_specs('rls', RlsGains())
     specs += dataclass_specs('l1', L1Gains())
+    specs += dataclass_specs('integral', WheelIntegral())
     specs += dataclass_specs('supervisor', SupervisorParams())
     specs += [
         Spec('input_timeout', 0.3, 'Watchdog: when u_c or odom has not arrived for this long '
@@ -360,7 +363,8 @@ def build_mrac(values):
     theta0 = Theta.from_array(values['theta0'])
     return MracConfig(values['mode'], theta0, gains, rls, build_limits(values),
                       values['control_period'], values['input_timeout'], build_guard(values),
-                      values['input.suspect_hold'], supervisor, l1_from_parameters(values))
+                      values['input.suspect_hold'], supervisor, l1_from_parameters(values),
+                      integral_from_parameters(values))
 
 
 # --------------------------------------------------------------------------- fake base
