@@ -26,6 +26,7 @@ import os
 import time
 
 from kobuki_mrac.bench.compute import run_compute
+from kobuki_mrac.bench.creep import CREEP_SCENARIOS, run_creep
 from kobuki_mrac.bench.diagnosis import (explain_latency, explain_lockstep, explain_memory,
                                          where_the_time_goes)
 from kobuki_mrac.bench.gains import run_gain_transfer
@@ -46,8 +47,8 @@ from kobuki_mrac.tools.common import (default_run_dir, output_dir, tool_main, To
 
 __all__ = ['SECTIONS', 'build_parser', 'run_bench', 'main']
 
-SECTIONS = ('tracking', 'robustness', 'montecarlo', 'identification', 'velocity', 'compute',
-            'latency', 'speed', 'memory')
+SECTIONS = ('tracking', 'robustness', 'montecarlo', 'identification', 'velocity', 'creep',
+            'compute', 'latency', 'speed', 'memory')
 
 
 def build_parser():
@@ -170,6 +171,8 @@ def run_bench(a, log=print):
         res['step_responses'] = step_responses()
     if 'velocity' in sections:
         res['velocity'] = run_velocity(log)
+    if 'creep' in sections:
+        res['creep'] = run_creep(CREEP_SCENARIOS[:2] if q else CREEP_SCENARIOS, a.seed, log)
     if 'compute' in sections:
         steps = a.compute_steps if a.compute_steps is not None else (2000 if q else 20000)
         if steps < 1:

@@ -204,6 +204,18 @@ def markdown_report(results):
                      '(each change of the request one sample late). Both as ratios to the '
                      'pass-through; `*`: a channel never requested.\n')
         parts.append(vel['markdown'] + '\n')
+    creep = results.get('creep')
+    if creep:
+        integ = creep['integral']
+        parts.append("## The wheel loops' creep inverted behind the paired chain\n")
+        parts.append('Odometry-tracking RMS and command variation on the wheel-level scenarios, '
+                     "with and without the inverse of the wheel loops' creep (the compensator's "
+                     '`integral.*`), identified once on a calibration run of the nominal '
+                     f"TurtleBot2 (alpha {integ['alpha'][0]:.3f} / {integ['alpha'][1]:.3f}, "
+                     f"tau {integ['tau'][0]:.2f} / {integ['tau'][1]:.2f} s) and kept for every "
+                     'scenario; variation as a ratio to the kinematic-only command. Reported, '
+                     'not judged.\n')
+        parts.append(creep['markdown'])
     comp = results.get('compute')
     if comp:
         parts.append('## Compute\n')

@@ -167,6 +167,9 @@ class SimConfig:
         the ``l1`` mode).
     substeps : int
         RK4 substeps of the plant per period.
+    integral : WheelIntegral, optional
+        The creep of the wheel loops' integral that the compensator inverts
+        (:mod:`kobuki_mrac.core.wheel_integral`; None: no inverse). Not with ``martins``.
 
     """
 
@@ -184,6 +187,7 @@ class SimConfig:
     martins_gains: object = None
     substeps: int = 2
     l1_gains: object = None
+    integral: object = None
 
     def __post_init__(self):
         if self.controller not in CONTROLLERS:
@@ -194,6 +198,9 @@ class SimConfig:
                              f'{", ".join(KINEMATIC_CONTROLLERS)}')
         if self.plant is not None and self.plant not in PLANTS:
             raise ValueError(f'unknown plant {self.plant!r}; known: {", ".join(PLANTS)}')
+        if self.integral is not None and self.controller == 'martins':
+            raise ValueError('the inverse of the creep (integral) runs in MracCompensator, '
+                             'not with martins')
         if self.duration is not None and not (math.isfinite(self.duration)
                                               and self.duration > 0.0):
             raise ValueError(f'duration must be > 0, got {self.duration!r}')
@@ -323,7 +330,7 @@ def simulate(scenario, config=None, supervisor=None):
         comp = MracCompensator(sc.theta0, 'kinematic' if cfg.perfect_plant else cfg.controller,
                                cfg.mrac_gains if cfg.mrac_gains is not None else sc.mrac_gains,
                                cfg.rls_gains if cfg.rls_gains is not None else sc.rls_gains,
-                               sc.limits, dt, l1=cfg.l1_gains)
+                               sc.limits, dt, l1=cfg.l1_gains, integral=cfg.integral)
     step = ControlStep(kin, comp, supervisor)
     step.reset((s0[3], s0[4]), s0[:3])
     rows = []   # the rows one after the other, in the order of TRACE_COLUMNS

@@ -1,0 +1,126 @@
+# Copyright 2026 The kobuki_mrac authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Section ``creep``: the inverse of the wheel loops' creep behind the paired chain, reported.
+
+The drop-in mode's stage (:mod:`kobuki_mrac.core.wheel_integral`) also runs behind the
+kinematic controller (the compensator's ``integral.*`` in the paired mode, off by default).
+This section measures it on the wheel-level scenarios the way a user would get it: the creep
+identified once, on a calibration run of the nominal TurtleBot2 (the calibration's excitation,
+seed 0, hard floor, no payload: :func:`kobuki_mrac.app.excitation.identify_wheel_integral`),
+then every scenario run with it, events and payloads included. Per scenario: kinematic only,
+kinematic only behind the inverse (``mode: kinematic`` with ``integral.*``), the MRAC, the MRAC
+behind the inverse; odometry-tracking RMS over the scenario's window and the commands' total
+variation over the kinematic-only command's. Reported, not judged: no target of the issues
+names the inverse.
+"""
+
+from kobuki_mrac.app.excitation import identify_wheel_integral
+from kobuki_mrac.app.simulation import simulate_supervised
+from kobuki_mrac.bench.simulation import row_metrics
+from kobuki_mrac.core.scenarios import get_scenario
+from kobuki_mrac.core.sim import SimConfig, simulate
+from kobuki_mrac.core.velocity_profiles import wheel_base
+from kobuki_mrac.tools.text import md_table
+
+__all__ = ['CREEP_SCENARIOS', 'CREEP_RUNS', 'run_creep', 'creep_markdown']
+
+#: the wheel-level scenarios of the section
+CREEP_SCENARIOS = ('kobuki-eight', 'kobuki-payload', 'kobuki-circle', 'kobuki-square',
+                   'kobuki-eight-fast', 'fault-stall', 'fault-lift', 'fault-battery',
+                   'fault-floor', 'fault-payload')
+#: key -> (label, compensator mode, with the inverse)
+CREEP_RUNS = {
+    'kinematic': ('kinematic only', 'kinematic', False),
+    'kinematic_inverse': ('kinematic only + inverse', 'kinematic', True),
+    'mrac': ('MRAC', 'mrac', False),
+    'mrac_inverse': ('MRAC + inverse', 'mrac', True),
+}
+
+
+def run_creep(scenarios=CREEP_SCENARIOS, seed=0, log=None):
+    """
+    Run the section.
+
+    Parameters
+    ----------
+    scenarios : sequence of str
+        Wheel-level scenarios.
+    seed : int
+        Seed of the bases' noise.
+    log : callable, optional
+        One line per scenario.
+
+    Returns
+    -------
+    dict
+        ``integral`` (the identified ``alpha``, ``tau``, ``dc_gain``), ``rows`` (one per
+        scenario: ``scenario`` and, per key of :data:`CREEP_RUNS`, ``rms`` [m], ``tv_v``,
+        ``tv_w``) and ``markdown``.
+
+    """
+    fit = identify_wheel_integral(wheel_base(False, 0))
+    rows = []
+    for name in scenarios:
+        sc = get_scenario(name)
+        if sc.plant != 'wheels':
+            raise ValueError(f'{name} is not a wheel-level scenario')
+        row = {'scenario': name}
+        for key, (_, mode, inverse) in CREEP_RUNS.items():
+            cfg = SimConfig(controller=mode, seed=seed,
+                            integral=fit.model if inverse else None)
+            trace = simulate_supervised(sc, cfg) if mode == 'mrac' else simulate(sc, cfg)
+            m = row_metrics(trace, sc.window, sc.limits)
+            if not (m['finite'] and m['within_limits']):
+                raise AssertionError(f'{name} {key}: a non-finite or out-of-limit command')
+            row[key] = {'rms': m['rms'], 'tv_v': m['tv_v'], 'tv_w': m['tv_w']}
+        rows.append(row)
+        if log:
+            log(f'creep {name}: ' + ', '.join(
+                f'{k} {row[k]["rms"] * 1e3:.2f} mm' for k in CREEP_RUNS))
+    res = {'integral': {'alpha': list(fit.model.alpha), 'tau': list(fit.model.tau),
+                        'dc_gain': list(fit.dc_gain)}, 'rows': rows}
+    res['markdown'] = creep_markdown(res)
+    return res
+
+
+def creep_markdown(res):
+    """
+    Format the section as a Markdown table.
+
+    Parameters
+    ----------
+    res : dict
+        From :func:`run_creep`.
+
+    Returns
+    -------
+    str
+        One row per scenario: odometry RMS [mm] of each run, then the total variation of
+        the commands over the kinematic-only command's (v / w) for the three others.
+
+    """
+    keys = list(CREEP_RUNS)
+    header = ['scenario'] + [f'{CREEP_RUNS[k][0]} RMS [mm]' for k in keys] + [
+        f'{CREEP_RUNS[k][0]} variation v / w' for k in keys[1:]]
+    out = []
+    for r in res['rows']:
+        base = r['kinematic']
+        cells = [f'`{r["scenario"]}`'] + [f'{r[k]["rms"] * 1e3:.2f}' for k in keys]
+        for k in keys[1:]:
+            cells.append(f'{r[k]["tv_v"] / base["tv_v"]:.2f} / {r[k]["tv_w"] / base["tv_w"]:.2f}'
+                         if base['tv_v'] > 0.0 and base['tv_w'] > 0.0 else 'n/a')
+        out.append(cells)
+    return md_table(header, out)
