@@ -12,7 +12,8 @@
 #       -r cmd_vel_in:=cmd_vel -r cmd_vel:=commands/velocity
 #
 # No trajectory_generator, no kinematic_controller: Nav2's controller is the kinematic layer.
-# Overlay the params.yaml of `kobuki_mrac calibrate` (its theta0 and integral.*) after this file.
+# Overlay the dropin.yaml of `kobuki_mrac calibrate` (theta0, the creep's inverse) after this
+# file (nav2.launch.xml calibration:=.../dropin.yaml).
 /**/mrac_compensator:
   ros__parameters:
     input_mode: velocity  # drop-in: hold the last request, one update per odometry sample
@@ -23,15 +24,16 @@
     limits:  # requests beyond are scaled into them (curvature kept)
       v_max: 0.7
       w_max: 3.141592653589793
-    # the request through the inverse of the firmware wheel loops' creep (integral.*), no
-    # adaptive law: measured behind every request profile on the wheel-level base, the MRAC
-    # behind the same inverse is 1.5-4 x worse (its reference model lags each ramp by 1 / a_m);
-    # `mode: mrac` runs it with the gains below (kobuki_mrac.core.velocity_profiles)
-    mode: kinematic
-    integral:  # identified by a calibration run on the wheel-level base; calibrate writes yours
-      alpha: [0.792, 0.782]  # share of a command the wheel loops answer at once (v, w)
-      tau: [1.378, 1.461]  # [s] time constant of the rest, their integral's creep
-    # for mode: mrac, the robot gains of config/turtlebot2.yaml but no command-rate feedforward (what the
+    # before a calibration: the MRAC, never worse than the pass-through on the wheel-level
+    # base. The dropin.yaml of `kobuki_mrac calibrate` turns this into `mode: kinematic` with
+    # the inverse of your wheel loops' creep (integral.*), measured on your robot: 0.25 / 0.36
+    # of the pass-through's error behind ramps on the wheel-level base, against 0.81 / 0.56
+    # here; values not measured on the robot can be worse than nothing (README)
+    mode: mrac
+    integral:  # off until calibrated (kobuki_mrac/core/wheel_integral.py)
+      alpha: [1.0, 1.0]
+      tau: [1.25, 1.25]
+    # the robot gains of config/turtlebot2.yaml but no command-rate feedforward (what the
     # velocity-tracking benchmark measures: kobuki_mrac.core.velocity_profiles.dropin_gains)
     mrac:
       a_m: [10.0, 10.0]

@@ -31,10 +31,13 @@ twin's free run on the held-out rest (``--hold-out``, default the last 30 %), an
 ``--out``:
 
 - ``params.yaml``: ``mrac_compensator.theta0`` and the twin for ``fake_kobuki`` (``theta``,
-  ``command_delay``), as ``kobuki_mrac tune`` writes it, and the creep of the firmware wheel
-  loops' integral (``mrac_compensator.integral.*``, identified on the same part of the run,
-  :func:`kobuki_mrac.core.wheel_integral.fit_wheel_integral`; not written when it does not
-  fit: DC gain outside 0.8-1.25, or most of the response in the lag) for the drop-in mode;
+  ``command_delay``), as ``kobuki_mrac tune`` writes it;
+- ``dropin.yaml``: the drop-in mode's overlay for ``config/nav2.yaml``. With the creep of the
+  firmware wheel loops' integral identified on the same part of the run
+  (:func:`kobuki_mrac.core.wheel_integral.fit_wheel_integral`): ``mode: kinematic`` and
+  ``integral.*``, the request through the inverse of the creep; without it (its fit's DC gain
+  outside 0.8-1.25, its ``tau`` not 3 x the first-order fit's time constant, most of the
+  response in the lag): ``theta0`` alone, the preset's MRAC;
 - ``report.json``: theta, delay, fit figures, excitation verdicts, held-out R^2, the creep,
   the run;
 - ``bag/``: the recording; ``path.png``, ``held_out.png``: the path in the square, the twin's
@@ -62,7 +65,7 @@ import numpy as np
 from kobuki_mrac.app import topics
 from kobuki_mrac.app.calibration import r2, refusal, twin_free_run
 from kobuki_mrac.app.excitation import ExcitationPlanner, ExcitationPolicy, Geofence
-from kobuki_mrac.core.wheel_integral import fit_wheel_integral
+from kobuki_mrac.core.wheel_integral import fit_wheel_integral, TAU_GRID
 from kobuki_mrac.tools.common import output_dir, tool_main, ToolParser, UserError, write_json
 
 __all__ = ['main', 'build_parser', 'run', 'identify_run', 'CalibrationResult', 'PACKET']
@@ -114,18 +117,24 @@ CREEP_DC_GAIN = (0.8, 1.25)
 CREEP_TIME_SCALES = 3.0
 
 
-def _creep(samples, packets, time_constants, progress):
+def _creep(samples, delay_steps, time_constants, progress):
     """
-    Return ``(fit, why)``: the wheel loops' creep, and why it is not written (or None).
+    Return ``(fit, why)``: the wheel loops' creep, and why dropin.yaml leaves it out (or None).
 
     A creep is a second, slower time scale: its ``tau`` must be at least
     :data:`CREEP_TIME_SCALES` times the first-order fit's time constant of the same channel
     (``time_constants``: ``tau_v``, ``tau_w``). On a first-order base the fit has two exact
-    answers (the fast part or the lag) and finds the base's own time constant as ``tau``.
+    answers (the fast part or the lag) and finds the base's own time constant as ``tau``. A
+    ``tau`` at an end of the searched grid is no estimate either. ``delay_steps``: the command
+    delay in odometry samples, as the identification found it (the fit searches from one
+    below it to two above).
     """
     dt = float(np.median(np.diff(samples[:, 0])))
     try:
-        fit = fit_wheel_integral(samples[:, 6:8], samples[:, 4:6], dt, packets)
+        # the delay searched around the identification's (its first-order fit's delay need
+        # not be the creep's best: the fast part's ringing moves it)
+        fit = fit_wheel_integral(samples[:, 6:8], samples[:, 4:6], dt,
+                                 range(max(0, delay_steps - 1), delay_steps + 3))
     except ValueError as exc:
         why = f'no creep identified ({exc})'
         fit = None
@@ -135,6 +144,9 @@ def _creep(samples, packets, time_constants, progress):
         if not all(lo <= g <= hi for g in fit.dc_gain):
             why = (f'the DC gain of its fit is {fit.dc_gain[0]:.3f} / {fit.dc_gain[1]:.3f}, '
                    f'outside {lo:g}-{hi:g}')
+        elif any(t in (TAU_GRID[0], TAU_GRID[-1]) for t in fit.model.tau):
+            why = (f'its time constant {fit.model.tau[0]:.2f} / {fit.model.tau[1]:.2f} s is at '
+                   f'an end of the searched {TAU_GRID[0]:g}-{TAU_GRID[-1]:g} s')
         elif any(t < CREEP_TIME_SCALES * time_constants[k]
                  for t, k in zip(fit.model.tau, ('tau_v', 'tau_w'))):
             why = (f'its time constants {fit.model.tau[0]:.2f} / {fit.model.tau[1]:.2f} s are not '
@@ -144,8 +156,26 @@ def _creep(samples, packets, time_constants, progress):
             why = (f'the lag carries most of the response (alpha {fit.alpha_fit[0]:.2f} / '
                    f'{fit.alpha_fit[1]:.2f}): no fast part plus a creep')
     if why:
-        progress(f"calibrate: the wheel loops' creep is not written: {why}")
+        progress(f"calibrate: no inverse of the wheel loops' creep in dropin.yaml: {why}")
     return fit, why
+
+
+def _dropin_yaml(theta, creep, source):
+    """Return ``dropin.yaml``: the overlay of ``config/nav2.yaml`` for this robot."""
+    import yaml
+    comp = {'theta0': [float(f'{x:.6g}') for x in theta.as_array()]}
+    if creep is not None:
+        comp['mode'] = 'kinematic'
+        comp['integral'] = {'alpha': [round(x, 4) for x in creep.alpha],
+                            'tau': [round(x, 4) for x in creep.tau]}
+        what = "the request through the inverse of the wheel loops' creep, no adaptive law"
+    else:
+        what = "no creep identified: config/nav2.yaml's MRAC with this theta0"
+    head = (f'# Drop-in overlay of config/nav2.yaml identified by `kobuki_mrac calibrate` from '
+            f'{source}: {what}\n')
+    # any namespace, as config/nav2.yaml (nav2.launch.xml has a namespace argument)
+    return head + yaml.safe_dump({'/**/mrac_compensator': {'ros__parameters': comp}},
+                                 default_flow_style=None, sort_keys=False)
 
 
 class CalibrationResult:
@@ -434,10 +464,11 @@ def run(opts, progress=None, observe=None):
         t_split = t[0] + (1.0 - opts.hold_out) * (t[-1] - t[0])
         split = int(len(t) - (t >= t_split).sum())
         ident, packets = identify_run(bag, end=t_split - t[0])
-        creep, creep_why = _creep(samples[:split], packets, ident.theta.time_constants(),
-                                  progress)
-        params_text = params_yaml(ident.theta, packets, os.path.abspath(opts.out),
-                                  creep.model if creep_why is None else None)
+        creep, creep_why = _creep(samples[:split], ident.delay_steps,
+                                  ident.theta.time_constants(), progress)
+        params_text = params_yaml(ident.theta, packets, os.path.abspath(opts.out))
+        dropin_text = _dropin_yaml(ident.theta, creep.model if creep_why is None else None,
+                                   os.path.abspath(opts.out))
         pv, pw = twin_free_run(ident.theta, packets, t[split:], samples[split:, 4],
                                samples[split:, 5], samples[split:, 6], samples[split:, 7])
         held = {'v': r2(samples[split:, 4], pv), 'w': r2(samples[split:, 5], pw)}
@@ -447,6 +478,8 @@ def run(opts, progress=None, observe=None):
             raise UserError(f'calibration refused: {why} (nothing written)')
         with open(os.path.join(tmp, 'params.yaml'), 'w') as f:
             f.write(params_text)
+        with open(os.path.join(tmp, 'dropin.yaml'), 'w') as f:
+            f.write(dropin_text)
         _figures(samples, split, (pv, pw), policy, tmp)
         fence = Geofence(samples[0, 1], samples[0, 2], samples[0, 3], policy.side / 2.0)
         loc = [fence.local(x, y) for x, y in samples[:, 1:3]]
@@ -464,6 +497,7 @@ def run(opts, progress=None, observe=None):
             'integral': {'written': False, 'reason': creep_why} if creep is None else {
                 'alpha': list(creep.model.alpha), 'tau': list(creep.model.tau),
                 'dc_gain': list(creep.dc_gain), 'alpha_fit': list(creep.alpha_fit),
+                'delay_samples': creep.delay,
                 'written': creep_why is None, 'reason': creep_why},
             'run': {'samples': int(len(samples)), 'duration': float(t[-1] - t[0]),
                     'square': policy.side, 'margin': policy.margin,
@@ -484,7 +518,7 @@ def run(opts, progress=None, observe=None):
     if creep_why is None:
         m = creep.model
         print(f"  wheel loops' creep: alpha {m.alpha[0]:.3f} / {m.alpha[1]:.3f}, "
-              f'tau {m.tau[0]:.2f} / {m.tau[1]:.2f} s (integral.* for the drop-in mode)')
+              f'tau {m.tau[0]:.2f} / {m.tau[1]:.2f} s (dropin.yaml: its inverse)')
     for w in ident.warnings:
         print(f'warning: {w}')
     print(os.path.abspath(opts.out))

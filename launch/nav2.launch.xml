@@ -23,7 +23,7 @@
   ros2 launch kobuki_mrac nav2.launch.xml                       # after Nav2's collision monitor
   ros2 launch kobuki_mrac nav2.launch.xml input:=cmd_vel_smoothed   # no collision monitor
   ros2 launch kobuki_mrac nav2.launch.xml input:=cmd_vel_nav        # controller_server alone
-  ros2 launch kobuki_mrac nav2.launch.xml calibration:=runs/calibration/params.yaml
+  ros2 launch kobuki_mrac nav2.launch.xml calibration:=runs/calibration/dropin.yaml
 
   Start Nav2 (or teleop_twist_keyboard, remapped to the input) and kobuki_node as usual; nothing
   else may publish on the output topic.
@@ -37,7 +37,7 @@
   <arg name="params_file" default="$(find-pkg-share kobuki_mrac)/config/nav2.yaml"
        description="compensator parameters"/>
   <arg name="calibration" default="$(find-pkg-share kobuki_mrac)/config/nav2.yaml"
-       description="params.yaml of kobuki_mrac calibrate, loaded after params_file (its theta0)"/>
+       description="dropin.yaml of kobuki_mrac calibrate, loaded after params_file (theta0; the creep's inverse)"/>
   <arg name="namespace" default="" description="namespace of the compensator"/>
   <arg name="use_sim_time" default="false" description="run on /clock"/>
 

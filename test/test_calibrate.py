@@ -67,8 +67,8 @@ def _fresh_r2(res, fresh):
 def test_calibrate_round_trip_lockstep(tmp_path):
     res, lines = _calibrate(tmp_path, 'cal', '--duration', '40')
     out = tmp_path / 'cal'
-    assert sorted(os.listdir(out)) == ['bag', 'held_out.png', 'params.yaml', 'path.png',
-                                       'report.json']
+    assert sorted(os.listdir(out)) == ['bag', 'dropin.yaml', 'held_out.png', 'params.yaml',
+                                       'path.png', 'report.json']
     assert any(ln.startswith('calibrate:   5.0 / 40 s') for ln in lines)  # progress
     import yaml
     p = yaml.safe_load((out / 'params.yaml').read_text())
@@ -93,19 +93,21 @@ def test_calibrate_round_trip_lockstep(tmp_path):
     # either way), no second time scale, so none is written
     assert rep['integral']['written'] is False
     assert 'integral' not in p['mrac_compensator']['ros__parameters']
+    dropin = yaml.safe_load((out / 'dropin.yaml').read_text())['/**/mrac_compensator']
+    assert dropin['ros__parameters'] == {'theta0': pytest.approx(theta0, rel=1e-5)}
     assert rep['integral']['tau'] == pytest.approx([0.5 / 1.1, 0.4 / 0.9], rel=0.1)
-    assert any('creep is not written' in ln and 'no second, slower time scale' in ln
+    assert any('no inverse of the wheel loops' in ln and 'no second, slower time scale' in ln
                for ln in lines), lines
     print(f'fresh-run free-run R^2 of the twin: v {r2v:.4f}, w {r2w:.4f}')
 
 
 def test_calibrate_identifies_the_wheel_loops_creep(tmp_path):
     """
-    On the wheel-level fake base calibrate writes the creep that the drop-in preset carries.
+    On the wheel-level fake base calibrate writes the creep's inverse into dropin.yaml.
 
-    The preset's values are the bench's fit of a simulated calibration run without ROS
-    (``identify_wheel_integral``, alpha 0.792 / 0.782, tau 1.38 / 1.46 s); over the topics, in
-    lockstep, 60 s with the hold-out, the fit is on 70 % of the run.
+    The same values as the bench's fit of a simulated calibration run without ROS
+    (``identify_wheel_integral``, alpha 0.792 / 0.782, tau 1.38 / 1.46 s: ``dropin_integral``);
+    over the topics, in lockstep, 60 s with the hold-out, the fit is on 70 % of the run.
     """
     import yaml
 
@@ -118,13 +120,37 @@ def test_calibrate_identifies_the_wheel_loops_creep(tmp_path):
     run(_opts('--square', '1.0', '--out', str(tmp_path / 'w'), '--fake', 'lockstep',
               '--fake-params', str(path), '--duration', '60'), progress=lambda line: None)
     p = yaml.safe_load((tmp_path / 'w' / 'params.yaml').read_text())
-    got = WheelIntegral(**p['mrac_compensator']['ros__parameters']['integral'])
+    assert 'integral' not in p['mrac_compensator']['ros__parameters']  # the paired chain's
+    d = yaml.safe_load((tmp_path / 'w' / 'dropin.yaml').read_text())
+    d = d['/**/mrac_compensator']['ros__parameters']
+    assert d['mode'] == 'kinematic' and d['theta0'] == p['mrac_compensator'][
+        'ros__parameters']['theta0']
+    got = WheelIntegral(**d['integral'])
     want = dropin_integral()
-    assert got.alpha == pytest.approx(want.alpha, abs=0.03), got
-    assert got.tau == pytest.approx(want.tau, rel=0.25), got
+    # measured over the topics: alpha 0.793 / 0.780, tau 1.38 / 1.46 s (the fit's delay searched
+    # around the identification's); tau is a point of a grid 6 % apart: one step of tolerance
+    assert got.alpha == pytest.approx(want.alpha, abs=0.01), got
+    assert got.tau == pytest.approx(want.tau, rel=0.065), got
     rep = json.loads((tmp_path / 'w' / 'report.json').read_text())
-    # measured over the topics: alpha 0.784 / 0.760, tau 1.23 / 1.23 s
     assert rep['integral']['written'] is True and rep['integral']['reason'] is None
+    # the overlay loads after config/nav2.yaml, as nav2.launch.xml loads it
+    import rclpy
+    from rclpy.context import Context
+
+    from kobuki_mrac.nodes.mrac_compensator import MracCompensatorNode
+    nav2 = os.path.join(os.path.dirname(__file__), '..', 'config', 'nav2.yaml')
+    ctx = Context()
+    rclpy.init(context=ctx, args=['--ros-args', '--params-file', nav2, '--params-file',
+                                  str(tmp_path / 'w' / 'dropin.yaml')])
+    try:
+        node = MracCompensatorNode(context=ctx)
+        try:
+            assert node.config.mode == 'kinematic' and node.config.integral == got
+            assert node.compensator.integral is not None
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
     assert rep['integral']['dc_gain'] == pytest.approx([1.0, 1.0], abs=0.05)
 
 

@@ -159,7 +159,7 @@ def test_the_inverse_behind_the_paired_chain():
     Bounds: a 2x regression of either inverse row fails.
     """
     from kobuki_mrac.bench.creep import run_creep
-    res = run_creep(('kobuki-eight',))
+    res = run_creep(('kobuki-eight',), family=False)
     row = res['rows'][0]
     rms = {k: v['rms'] * 1e3 for k, v in row.items() if k != 'scenario'}
     assert rms['kinematic'] == pytest.approx(23.35, abs=0.05)  # the baseline: unchanged
@@ -172,3 +172,42 @@ def test_the_inverse_behind_the_paired_chain():
     from kobuki_mrac.core.sim import SimConfig
     with pytest.raises(ValueError, match='martins'):
         SimConfig(controller='martins', integral=vp.dropin_integral())
+
+
+def test_the_creep_state_survives_a_restart_of_the_reference_model():
+    # a gap or a mode change restarts the reference model (resume); the firmware's integral is
+    # still full then: the creep's state restarts at the measured speed, not at zero
+    comp = MracCompensator(theta_set('kobuki_nominal'), 'kinematic', dt=DT,
+                           integral=vp.dropin_integral())
+    for k in range(300):
+        comp.update(k * DT, (0.5, 0.0), (0.5, 0.0))
+    before = comp.update(6.0, (0.5, 0.0), (0.5, 0.0))
+    comp.resume((0.5, 0.0))
+    after = comp.update(6.02, (0.5, 0.0), (0.5, 0.0))
+    assert after.v_cmd == pytest.approx(before.v_cmd, abs=1e-3) == pytest.approx(0.5, abs=1e-3)
+    comp.set_integral(WheelIntegral(alpha=(0.7, 0.7), tau=(1.0, 1.0)))  # a new fit, live
+    assert comp.update(6.04, (0.5, 0.0), (0.5, 0.0)).v_cmd == pytest.approx(0.5, abs=1e-3)
+    comp.set_integral(None)
+    assert comp.integral is None
+
+
+def test_the_inverse_is_no_robust_law():
+    """
+    Over the robustness family, a creep identified on the nominal base and kept.
+
+    Measured (20 s runs, odometry RMS): where the loop is the model's (the speed filter, the
+    friction, the payload) the inverse takes the kinematic error from 20-24 mm to 2.6-3.9 mm; on
+    the integral-dominant loop it is worse than nothing (15.23 -> 16.44 mm) while the MRAC
+    tracks (4.66 mm), and with the PID gains x1.5 the MRAC is ahead (2.58 against 7.10 mm).
+    Bounds: the ratios, with a margin of 2 on each side.
+    """
+    from kobuki_mrac.bench.creep import run_creep
+    fam = {r['scenario']: {k: v['rms'] for k, v in r.items() if k != 'scenario'}
+           for r in run_creep((), family=True, duration=20.0)['family']}
+    for label in ('speed filter 20 ms', 'friction x3', 'payload 5 kg'):
+        assert fam[label]['kinematic_inverse'] < fam[label]['kinematic'] / 3.0, label
+    idl = fam['integral-dominant PID']
+    assert idl['kinematic_inverse'] > idl['kinematic']
+    assert idl['mrac'] < idl['kinematic_inverse'] / 1.7  # measured 3.5 x
+    pid = fam['PID gains x1.5']
+    assert pid['mrac'] < pid['kinematic_inverse'] / 1.4  # measured 2.75 x

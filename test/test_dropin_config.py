@@ -51,7 +51,8 @@ def test_nav2_config_loads_and_matches_the_benchmark():
     import rclpy
     from rclpy.context import Context
 
-    from kobuki_mrac.core.velocity_profiles import dropin_gains, dropin_integral, DROPIN_MODE
+    from kobuki_mrac.core.velocity_profiles import dropin_gains
+    from kobuki_mrac.core.wheel_integral import WheelIntegral
     from kobuki_mrac.nodes.mrac_compensator import MracCompensatorNode
     ctx = Context()
     rclpy.init(context=ctx, args=['--ros-args', '--params-file',
@@ -61,9 +62,9 @@ def test_nav2_config_loads_and_matches_the_benchmark():
         try:
             gains, rls = dropin_gains()
             assert node.config.gains == gains and node.config.rls == rls
-            assert node.config.mode == DROPIN_MODE
-            assert node.config.integral == dropin_integral()
-            assert node.compensator.integral is not None
+            assert node.config.mode == 'mrac'  # before a calibration: no inverse
+            assert node.config.integral == WheelIntegral()
+            assert node.compensator.integral is None
             assert node.requests.policy.timeout == 0.5
             assert node.count_subscribers('cmd_vel_in') == 1
             assert node.count_subscribers('kinematic/cmd_vel') == 0

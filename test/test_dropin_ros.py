@@ -149,12 +149,13 @@ def _run(h, requests, duration, stamp=None):
         h.odometry(k)
 
 
-def _offline(rows, requests, timeout=0.5):
+def _offline(rows, requests, timeout=0.5, mode='mrac', integral=None):
     """Run the ROS-free loop on the same odometry samples and requests."""
     from kobuki_mrac.app.velocity_request import RequestHolder, RequestPolicy, VelocityLoop
     from kobuki_mrac.core.model import KobukiLimits, theta_set
     from kobuki_mrac.core.mrac import MracCompensator
-    comp = MracCompensator(theta_set('kobuki_nominal'), limits=KobukiLimits())
+    comp = MracCompensator(theta_set('kobuki_nominal'), mode, limits=KobukiLimits(),
+                           integral=integral)
     loop = VelocityLoop(comp, RequestHolder(RequestPolicy(timeout, KobukiLimits())))
     out = []
     i = 0
@@ -182,6 +183,29 @@ def test_dropin_follows_a_source_at_any_rate(ctx, rate):  # noqa: F811
         ref = _offline(h.rows, reqs)
         np.testing.assert_allclose(cmd[got], ref[got], rtol=0, atol=1e-12)
         assert h.comp.counters.get('requests') == len(reqs)
+    finally:
+        h.destroy()
+
+
+def test_dropin_with_the_inverse_of_the_creep(ctx):  # noqa: F811
+    """The calibrated drop-in compensator (the inverse alone) over topics equals the loop's."""
+    from kobuki_mrac.core.velocity_profiles import CALIBRATED_MODE, dropin_integral
+    model = dropin_integral()
+    params = {'integral.alpha': list(model.alpha), 'integral.tau': list(model.tau)}
+    h = _Harness(ctx, mode=CALIBRATED_MODE, **params)
+    try:
+        assert h.comp.compensator.integral is not None
+        reqs = _source(20.0, 6.0)
+        _run(h, reqs, 6.0)
+        rows = np.array(h.rows)
+        cmd = rows[:, 3:5]
+        got = ~np.isnan(cmd[:, 0])
+        ref = _offline(h.rows, reqs, mode=CALIBRATED_MODE, integral=model)
+        np.testing.assert_allclose(cmd[got], ref[got], rtol=0, atol=1e-12)
+        # the inverse acts: a step of the request is answered with 1 / alpha of it at once
+        held = _offline(h.rows, reqs, mode=CALIBRATED_MODE)
+        assert np.max(np.abs(cmd[got] - held[got])) > 0.05
+        assert np.all(np.abs(cmd[got, 0]) <= 0.7) and np.all(np.abs(cmd[got, 1]) <= math.pi)
     finally:
         h.destroy()
 

@@ -36,22 +36,23 @@ MEASURED = {
 }
 
 
-#: measured on the wheel-level base with the drop-in settings (config/nav2.yaml: the inverse of
-#: the wheel loops' creep, no adaptive law), compensator / pass-through (v, w): under 1 on every
-#: channel (never worse), the targets met but on the teleop steps (the floor is above them)
+#: measured on the wheel-level base with config/nav2.yaml and calibrate's dropin.yaml (the
+#: inverse of the wheel loops' creep, no adaptive law), compensator / pass-through (v, w): under 1
+#: on every channel (never worse), the targets met but on the teleop steps (the floor is above)
 MEASURED_WHEELS = {
     ('nav2-ramps', False): (0.249, 0.373), ('nav2-ramps', True): (0.216, 0.262),
     ('rotate-in-place', False): (0.840, 0.261), ('rotate-in-place', True): (0.953, 0.198),
     ('stop-and-go', False): (0.205, 1.0), ('stop-and-go', True): (0.185, 1.0),
     ('teleop-steps', False): (0.818, 0.903), ('teleop-steps', True): (0.870, 0.908),
 }
-#: ... and the MRAC behind the same inverse (the ``adaptive`` column): worse on every requested
-#: channel (before the inverse, with the hand-off instead: 0.81 / 0.56 on nav2-ramps)
-ADAPTIVE_WHEELS = {
-    ('nav2-ramps', False): (0.946, 0.577), ('nav2-ramps', True): (0.630, 0.367),
-    ('rotate-in-place', False): (0.642, 0.467), ('rotate-in-place', True): (0.928, 0.359),
-    ('stop-and-go', False): (0.494, 1.0), ('stop-and-go', True): (0.495, 1.0),
-    ('teleop-steps', False): (0.922, 0.994), ('teleop-steps', True): (0.930, 0.929),
+#: ... and config/nav2.yaml alone, before a calibration (the MRAC with the hand-off, no
+#: inverse; the ``preset`` column): never worse, every target missed, behind the inverse on every
+#: requested channel
+PRESET_WHEELS = {
+    ('nav2-ramps', False): (0.811, 0.565), ('nav2-ramps', True): (0.824, 0.533),
+    ('rotate-in-place', False): (0.912, 0.577), ('rotate-in-place', True): (0.995, 0.553),
+    ('stop-and-go', False): (0.813, 1.0), ('stop-and-go', True): (0.822, 1.0),
+    ('teleop-steps', False): (0.976, 0.939), ('teleop-steps', True): (0.952, 0.961),
 }
 #: ... and the oracle (WheelOracle: the true base's state, one request ahead) on the requested
 #: channels (its unrequested ones are no bound: its v corrections stir w)
@@ -71,8 +72,8 @@ def results():
 
 @pytest.fixture(scope='module')
 def wheel_results():
-    """Run the benchmark on the wheel-level base, the drop-in settings (the README's table)."""
-    return vp.benchmark(mode=vp.DROPIN_MODE, integral=vp.dropin_integral())
+    """Run the benchmark on the wheel-level base, nav2.yaml calibrated (the README's table)."""
+    return vp.benchmark(mode=vp.CALIBRATED_MODE, integral=vp.dropin_integral())
 
 
 def test_wheel_plant_numbers_are_what_was_measured(wheel_results):
@@ -83,8 +84,9 @@ def test_wheel_plant_numbers_are_what_was_measured(wheel_results):
     targets themselves where they were met, and the rule (<= 1) everywhere; the unrequested
     channels measured 0.84, 0.95 (v while rotating in place: the command is zero, the rest is
     the encoder resolution and the wheel loops' tick dither) and 1.00 (w on stop-and-go: the
-    gyro's noise and bias, no command). The MRAC behind the same inverse: within 1.5x of its
-    measured ratios and worse than the inverse alone on every requested channel.
+    gyro's noise and bias, no command). config/nav2.yaml alone (the MRAC): within 1.5x of its
+    measured ratios, never worse than the pass-through, behind the inverse on every requested
+    channel.
     """
     assert [(r.profile, r.payload) for r in wheel_results] == list(MEASURED_WHEELS)
     for r in wheel_results:
@@ -94,9 +96,9 @@ def test_wheel_plant_numbers_are_what_was_measured(wheel_results):
             if req:
                 assert got <= 1.5 * m, (r.profile, r.payload, r.ratio)
         assert r.status == ('MISS' if r.profile == 'teleop-steps' else 'PASS'), r
-        for got, m, alone, req in zip(r.ratio_adaptive, ADAPTIVE_WHEELS[(r.profile, r.payload)],
+        for got, m, alone, req in zip(r.ratio_preset, PRESET_WHEELS[(r.profile, r.payload)],
                                       r.ratio, r.requested):
-            assert got == pytest.approx(m, rel=0.5)
+            assert got == pytest.approx(m, rel=0.5) and got <= 1.0
             if req:
                 assert got > alone
 

@@ -162,7 +162,7 @@ def _topic_dict(choice, stats):
             'median_dt': stats.median_dt, 'max_gap': stats.max_gap}
 
 
-def params_yaml(theta, delay_packets, source='', integral=None):
+def params_yaml(theta, delay_packets, source=''):
     """
     Format the ROS parameter file of the tuned nodes.
 
@@ -174,9 +174,6 @@ def params_yaml(theta, delay_packets, source='', integral=None):
         Command delay in 20 ms packets (written for ``fake_kobuki``).
     source : str
         Written into the header comment.
-    integral : WheelIntegral, optional
-        The identified creep of the wheel loops, written as the compensator's ``integral.*``
-        (``kobuki_mrac calibrate``; the twin, a theta plant, has none).
 
     Returns
     -------
@@ -189,11 +186,7 @@ def params_yaml(theta, delay_packets, source='', integral=None):
     # the twin is a theta plant (fake_kobuki's default is the wheel plant) with its delay; the
     # values are a copy: no YAML alias, which rcl's parser rejects
     fake = {'plant': 'theta', 'theta': list(vals), 'command_delay': int(delay_packets)}
-    comp = {'theta0': vals}
-    if integral is not None:
-        comp['integral'] = {'alpha': [_r(x) for x in integral.alpha],
-                            'tau': [_r(x) for x in integral.tau]}
-    data = {'mrac_compensator': {'ros__parameters': comp},
+    data = {'mrac_compensator': {'ros__parameters': {'theta0': vals}},
             'fake_kobuki': {'ros__parameters': fake}}
     stamp = datetime.datetime.now().isoformat(timespec='seconds')
     head = f'# Identified by `kobuki_mrac tune` from {source} on {stamp}\n'

@@ -23,14 +23,17 @@ seed 0, hard floor, no payload: :func:`kobuki_mrac.app.excitation.identify_wheel
 then every scenario run with it, events and payloads included. Per scenario: kinematic only,
 kinematic only behind the inverse (``mode: kinematic`` with ``integral.*``), the MRAC, the MRAC
 behind the inverse; odometry-tracking RMS over the scenario's window and the commands' total
-variation over the kinematic-only command's. Reported, not judged: no target of the issues
-names the inverse.
+variation over the kinematic-only command's. The same four over the robustness family
+(:func:`kobuki_mrac.core.scenarios.robustness_family`: the creep identified on the nominal base
+kept while the delay, the firmware's gains, the speed filter, the friction and the payload
+change), where the inverse's values are wrong for the loop. Reported, not judged: no target of
+the issues names the inverse.
 """
 
 from kobuki_mrac.app.excitation import identify_wheel_integral
 from kobuki_mrac.app.simulation import simulate_supervised
 from kobuki_mrac.bench.simulation import row_metrics
-from kobuki_mrac.core.scenarios import get_scenario
+from kobuki_mrac.core.scenarios import get_scenario, robustness_family
 from kobuki_mrac.core.sim import SimConfig, simulate
 from kobuki_mrac.core.velocity_profiles import wheel_base
 from kobuki_mrac.tools.text import md_table
@@ -50,7 +53,22 @@ CREEP_RUNS = {
 }
 
 
-def run_creep(scenarios=CREEP_SCENARIOS, seed=0, log=None):
+def _runs(sc, model, seed, duration=None):
+    """Return the row metrics of :data:`CREEP_RUNS` on one scenario."""
+    window = sc.window if duration is None else (min(sc.window[0], duration / 3.0), duration)
+    row = {}
+    for key, (_, mode, inverse) in CREEP_RUNS.items():
+        cfg = SimConfig(controller=mode, seed=seed, duration=duration,
+                        integral=model if inverse else None)
+        trace = simulate_supervised(sc, cfg) if mode == 'mrac' else simulate(sc, cfg)
+        m = row_metrics(trace, window, sc.limits)
+        if not (m['finite'] and m['within_limits']):
+            raise AssertionError(f'{sc.name} {key}: a non-finite or out-of-limit command')
+        row[key] = {'rms': m['rms'], 'tv_v': m['tv_v'], 'tv_w': m['tv_w']}
+    return row
+
+
+def run_creep(scenarios=CREEP_SCENARIOS, seed=0, log=None, family=True, duration=None):
     """
     Run the section.
 
@@ -62,36 +80,37 @@ def run_creep(scenarios=CREEP_SCENARIOS, seed=0, log=None):
         Seed of the bases' noise.
     log : callable, optional
         One line per scenario.
+    family : bool
+        Also run the robustness family (``kobuki-eight`` with one property of the base changed
+        at a time, and the corner).
+    duration : float, optional
+        Override of the family's scenario duration [s] (tests).
 
     Returns
     -------
     dict
         ``integral`` (the identified ``alpha``, ``tau``, ``dc_gain``), ``rows`` (one per
         scenario: ``scenario`` and, per key of :data:`CREEP_RUNS`, ``rms`` [m], ``tv_v``,
-        ``tv_w``) and ``markdown``.
+        ``tv_w``), ``family`` (the same per member, ``scenario`` its label) and ``markdown``.
 
     """
     fit = identify_wheel_integral(wheel_base(False, 0))
-    rows = []
+    rows, fam = [], []
     for name in scenarios:
         sc = get_scenario(name)
         if sc.plant != 'wheels':
             raise ValueError(f'{name} is not a wheel-level scenario')
-        row = {'scenario': name}
-        for key, (_, mode, inverse) in CREEP_RUNS.items():
-            cfg = SimConfig(controller=mode, seed=seed,
-                            integral=fit.model if inverse else None)
-            trace = simulate_supervised(sc, cfg) if mode == 'mrac' else simulate(sc, cfg)
-            m = row_metrics(trace, sc.window, sc.limits)
-            if not (m['finite'] and m['within_limits']):
-                raise AssertionError(f'{name} {key}: a non-finite or out-of-limit command')
-            row[key] = {'rms': m['rms'], 'tv_v': m['tv_v'], 'tv_w': m['tv_w']}
-        rows.append(row)
+        rows.append({'scenario': name, **_runs(sc, fit.model, seed)})
         if log:
             log(f'creep {name}: ' + ', '.join(
-                f'{k} {row[k]["rms"] * 1e3:.2f} mm' for k in CREEP_RUNS))
+                f'{k} {rows[-1][k]["rms"] * 1e3:.2f} mm' for k in CREEP_RUNS))
+    for label, sc in (robustness_family() if family else ()):
+        fam.append({'scenario': label, **_runs(sc, fit.model, seed, duration)})
+        if log:
+            log(f'creep family {label}: ' + ', '.join(
+                f'{k} {fam[-1][k]["rms"] * 1e3:.2f} mm' for k in CREEP_RUNS))
     res = {'integral': {'alpha': list(fit.model.alpha), 'tau': list(fit.model.tau),
-                        'dc_gain': list(fit.dc_gain)}, 'rows': rows}
+                        'dc_gain': list(fit.dc_gain)}, 'rows': rows, 'family': fam}
     res['markdown'] = creep_markdown(res)
     return res
 
@@ -109,16 +128,19 @@ def creep_markdown(res):
     -------
     str
         One row per scenario: odometry RMS [mm] of each run, then the total variation of
-        the commands over the kinematic-only command's (v / w) for the three others.
+        the commands over the kinematic-only command's (v / w) for the three others; the
+        family's rows after the scenarios', their labels in italics.
 
     """
     keys = list(CREEP_RUNS)
     header = ['scenario'] + [f'{CREEP_RUNS[k][0]} RMS [mm]' for k in keys] + [
         f'{CREEP_RUNS[k][0]} variation v / w' for k in keys[1:]]
     out = []
-    for r in res['rows']:
+    rows = [(r, f'`{r["scenario"]}`') for r in res['rows']]
+    rows += [(r, f'*kobuki-eight, {r["scenario"]}*') for r in res.get('family', ())]
+    for r, label in rows:
         base = r['kinematic']
-        cells = [f'`{r["scenario"]}`'] + [f'{r[k]["rms"] * 1e3:.2f}' for k in keys]
+        cells = [label] + [f'{r[k]["rms"] * 1e3:.2f}' for k in keys]
         for k in keys[1:]:
             cells.append(f'{r[k]["tv_v"] / base["tv_v"]:.2f} / {r[k]["tv_w"] / base["tv_w"]:.2f}'
                          if base['tv_v'] > 0.0 and base['tv_w'] > 0.0 else 'n/a')

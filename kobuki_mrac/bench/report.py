@@ -195,10 +195,11 @@ def markdown_report(results):
                f"{integ['tau'][0]:.2f} / {integ['tau'][1]:.2f} s)")
         parts.append('RMS of the measured minus the requested velocity (requested shifted by '
                      'the one-packet delay), compensator over pass-through, on the wheel-level '
-                     'base with every Kobuki effect on, the drop-in settings of '
-                     "config/nav2.yaml: the inverse of the wheel loops' creep, identified "
-                     f'first on a calibration run of its own{fit}, no adaptive law; the '
-                     'MRAC behind the same inverse for comparison. Oracle: '
+                     'base with every Kobuki effect on: config/nav2.yaml with the dropin.yaml '
+                     "that kobuki_mrac calibrate writes (the inverse of the wheel loops' creep, "
+                     f'identified first on a calibration run of its own{fit}, no adaptive '
+                     'law), and config/nav2.yaml alone (the MRAC, before a calibration) beside '
+                     'it. Oracle: '
                      "predictive control on the true base's state, one request ahead; floor: "
                      'a perfect base behind a compensator that does not predict the requests '
                      '(each change of the request one sample late). Both as ratios to the '
@@ -213,7 +214,9 @@ def markdown_report(results):
                      '`integral.*`), identified once on a calibration run of the nominal '
                      f"TurtleBot2 (alpha {integ['alpha'][0]:.3f} / {integ['alpha'][1]:.3f}, "
                      f"tau {integ['tau'][0]:.2f} / {integ['tau'][1]:.2f} s) and kept for every "
-                     'scenario; variation as a ratio to the kinematic-only command. Reported, '
+                     'scenario; then the robustness family (kobuki-eight with one property of '
+                     'the base changed at a time, the same inverse kept: its values wrong for '
+                     'the loop); variation as a ratio to the kinematic-only command. Reported, '
                      'not judged.\n')
         parts.append(creep['markdown'])
     comp = results.get('compute')

@@ -15,7 +15,8 @@
 """Section ``velocity``: velocity tracking of the drop-in mode, as bench targets."""
 
 from kobuki_mrac.app.excitation import identify_wheel_integral
-from kobuki_mrac.core.velocity_profiles import bench_section, benchmark, DROPIN_MODE, wheel_base
+from kobuki_mrac.core.velocity_profiles import (bench_section, benchmark, CALIBRATED_MODE,
+                                                wheel_base)
 
 __all__ = ['run_velocity']
 
@@ -24,9 +25,10 @@ def run_velocity(log=None):
     """
     Run the velocity-tracking benchmark (:func:`kobuki_mrac.core.velocity_profiles.benchmark`).
 
-    The drop-in settings (``config/nav2.yaml``): the inverse of the wheel loops' creep,
-    identified first on a calibration run of its own on the wheel-level base (seed 0, no
-    payload: a robot is calibrated once, then loaded), never on the profiles.
+    ``config/nav2.yaml`` with the overlay ``kobuki_mrac calibrate`` writes (``dropin.yaml``): the
+    inverse of the wheel loops' creep, identified first on a calibration run of its own on the
+    wheel-level base (seed 0, no payload: a robot is calibrated once, then loaded), never on
+    the profiles; ``config/nav2.yaml`` alone (the MRAC) beside it.
 
     Parameters
     ----------
@@ -45,7 +47,7 @@ def run_velocity(log=None):
     if log:
         log(f'creep identified on a calibration run: alpha {fit.model.alpha}, '
             f'tau {fit.model.tau} s, DC gain {fit.dc_gain}')
-    res = bench_section(benchmark(mode=DROPIN_MODE, integral=fit.model))
+    res = bench_section(benchmark(mode=CALIBRATED_MODE, integral=fit.model))
     res['integral'] = {'alpha': list(fit.model.alpha), 'tau': list(fit.model.tau),
                        'dc_gain': list(fit.dc_gain)}
     if log:

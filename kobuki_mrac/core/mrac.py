@@ -347,8 +347,14 @@ class MracCompensator:
             The creep; None or ``alpha = 1`` on both channels: no inverse.
 
         """
+        old = self.integral
         self.integral = IntegralInverse(model, self.dt) \
             if model is not None and model.enabled else None
+        if self.integral is not None:  # the firmware's integral does not empty on a change
+            if old is not None:
+                self.integral.z = list(old.z)
+            elif getattr(self, '_last', None) is not None:
+                self.integral.z = [float(x) for x in self._last[0]]
 
     def set_gains(self, gains):
         """
@@ -447,7 +453,9 @@ class MracCompensator:
         self._u_sent = (0.0, 0.0)
         self._u_eff = (0.0, 0.0)  # what the base's fast part answers of it (the estimator's)
         if self.integral is not None:
-            self.integral.reset()
+            # the firmware's integral holds what keeps the base at its speed: in a steady state
+            # the creep's state is the speed (a gap, a mode change: not an empty integral)
+            self.integral.z = [float(x0[0]), float(x0[1])]
         self._handoff_lp = [0.0, 0.0]  # low-pass of the correction (what the base took over)
         self._sat_run = 0  # consecutive saturated commands
         self.l1.reset()
@@ -488,7 +496,8 @@ class MracCompensator:
         theta : Theta or sequence of float, optional
             The model of the fixed law (the last good estimate); None keeps the one in use.
         pass_through : bool
-            Send ``u_c`` as it is (the second level of the fallback).
+            Send ``u_c`` as it is (the second level of the fallback; through the inverse of the
+            wheel loops' creep when one is set).
 
         """
         if theta is not None:

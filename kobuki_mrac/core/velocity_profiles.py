@@ -86,7 +86,7 @@ __all__ = ['OracleController', 'WheelOracle', 'request_floor', 'bench_section', 
            'Profile', 'profiles', 'held_request', 'requested_on_ramp', 'TrackRun', 'track',
            'tracking_rms',
            'ProfileResult', 'benchmark', 'kobuki_base', 'payload_theta', 'dropin_gains',
-           'format_table', 'TARGET_PAYLOAD', 'TARGET_NOMINAL', 'main', 'DROPIN_MODE',
+           'format_table', 'TARGET_PAYLOAD', 'TARGET_NOMINAL', 'main', 'CALIBRATED_MODE',
            'dropin_integral', 'wheel_base']
 
 PROFILE_NAMES = ('nav2-ramps', 'rotate-in-place', 'stop-and-go', 'teleop-steps')
@@ -604,8 +604,9 @@ def dropin_gains():
     """
     Return the compensator gains of the drop-in configuration (``config/nav2.yaml``).
 
-    What its ``mode: mrac`` runs (the preset's mode is :data:`DROPIN_MODE`, the inverse of the
-    creep without an adaptive law: :func:`dropin_integral`). The robot settings of
+    What it runs alone (``mode: mrac``, no inverse); ``kobuki_mrac calibrate``'s
+    ``dropin.yaml`` overlays :data:`CALIBRATED_MODE` and the creep (:func:`dropin_integral`
+    on the wheel-level base). The robot settings of
     ``config/turtlebot2.yaml`` (a_m = 10 1/s, Gamma = 5, the default; dead zone at the encoder
     noise level, sigma 0.5; RLS with the one-packet delay first, searched among 0..3,
     forgetting 0.999, the default, and an error dead zone at 3x the noise) with two changes for
@@ -637,23 +638,26 @@ def dropin_gains():
     return gains, rls
 
 
-#: the compensator's mode behind a velocity source (``config/nav2.yaml``): the request through
-#: the inverse of the wheel loops' creep, no adaptive law (:func:`dropin_integral`)
-DROPIN_MODE = 'kinematic'
+#: the compensator's mode behind a velocity source once ``kobuki_mrac calibrate`` has identified
+#: the wheel loops' creep (its ``dropin.yaml`` overlay of ``config/nav2.yaml``): the request
+#: through the inverse of the creep, no adaptive law (:func:`dropin_integral`)
+CALIBRATED_MODE = 'kinematic'
 
 
 def dropin_integral():
     """
-    Return the creep of ``config/nav2.yaml``: identified on the wheel-level base.
+    Return the creep of the wheel-level base, as a calibration run identifies it.
 
     ``kobuki_mrac bench --sections velocity`` identifies it the way ``kobuki_mrac calibrate``
-    does on a robot (:func:`kobuki_mrac.app.calibration.identify_wheel_integral`: the
+    does on a robot (:func:`kobuki_mrac.app.excitation.identify_wheel_integral`: the
     calibration's 60 s excitation, seed 0, no payload, the request straight to the base) and
     runs the profiles with what it found; these are that fit, rounded (a test checks that they
-    agree). On the profiles (ratio to the pass-through, v / w, wheel-level base, these values):
-    the inverse alone 0.25 / 0.37 on ``nav2-ramps`` (0.22 / 0.26 with 5 kg), the MRAC behind
-    it 0.95 / 0.58 (0.63 / 0.37): the adaptive law's first-order reference model lags the
-    request by ``1 / a_m`` on every ramp, and the base behind the inverse is faster than that.
+    agree; ``config/nav2.yaml`` ships without them: a creep is a property of the robot's
+    firmware loop, measured by ``calibrate``). On the profiles (ratio to the pass-through,
+    v / w, wheel-level base, these values): the inverse alone 0.25 / 0.37 on ``nav2-ramps``
+    (0.22 / 0.26 with 5 kg), the MRAC behind it 0.95 / 0.58 (0.63 / 0.37): the adaptive law's
+    first-order reference model lags the request by ``1 / a_m`` on every ramp, and the base
+    behind the inverse is faster than that.
 
     Returns
     -------
@@ -694,9 +698,10 @@ class ProfileResult(NamedTuple):
     ratio_floor : tuple of float
         :func:`request_floor` / pass-through per channel: what a perfect base behind a
         compensator that does not predict the requests reaches.
-    ratio_adaptive : tuple of float
-        When the compensator's mode is not ``mrac``: the ``mrac`` mode with the same settings
-        and inverse, over the pass-through (nan otherwise).
+    ratio_preset : tuple of float
+        When the compensator runs another mode or an inverse: the ``mrac`` mode without the
+        inverse (``config/nav2.yaml`` alone, before a calibration) over the pass-through (nan
+        otherwise).
 
     """
 
@@ -711,7 +716,7 @@ class ProfileResult(NamedTuple):
     target: float
     status: str
     ratio_floor: tuple = (math.nan, math.nan)
-    ratio_adaptive: tuple = (math.nan, math.nan)
+    ratio_preset: tuple = (math.nan, math.nan)
 
 
 def wheel_base(payload, seed):
@@ -761,8 +766,8 @@ def benchmark(base_factory=None, seed=0, payloads=(False, True), names=PROFILE_N
         (``base_factory`` on the theta plant, oracle :class:`OracleController`).
     mode : str
         The compensator's mode (``mrac``; ``kinematic`` is the pass-through, with
-        ``integral`` the inverse of the wheel loops' creep alone). Another mode than ``mrac``
-        is also run as ``mrac`` with the same settings (``ratio_adaptive``).
+        ``integral`` the inverse of the wheel loops' creep alone). Another mode or an
+        ``integral`` is also compared with the ``mrac`` mode without it (``ratio_preset``).
     integral : WheelIntegral, optional
         The creep the compensator inverts (:mod:`kobuki_mrac.core.wheel_integral`; None: none),
         identified on a run of its own, never on the profiles.
@@ -786,8 +791,8 @@ def benchmark(base_factory=None, seed=0, payloads=(False, True), names=PROFILE_N
         for payload in payloads:
             plant = payload_theta(nominal) if payload else nominal
             rms = {}
-            runs = ('kinematic', 'mrac', 'oracle') + (('adaptive',) if comp_mode != 'mrac'
-                                                      else ())
+            runs = ('kinematic', 'mrac', 'oracle') + (
+                ('preset',) if comp_mode != 'mrac' or integral is not None else ())
             for mode in runs:
                 if plant_kind == 'wheels':
                     base = wheel_base(payload, seed)
@@ -801,22 +806,23 @@ def benchmark(base_factory=None, seed=0, payloads=(False, True), names=PROFILE_N
                     comp = MracCompensator(theta0, mode, mg, rg, KobukiLimits(), dt,
                                            hold_unrequested=True)
                 else:  # as the drop-in mode runs it
-                    comp = MracCompensator(theta0, 'mrac' if mode == 'adaptive' else comp_mode,
-                                           mg, rg, KobukiLimits(), dt, hold_unrequested=True,
-                                           integral=integral)
-                run = track(prof, base, comp, dt, ramp=mode in ('mrac', 'adaptive'))
+                    preset = mode == 'preset'
+                    comp = MracCompensator(theta0, 'mrac' if preset else comp_mode, mg, rg,
+                                           KobukiLimits(), dt, hold_unrequested=True,
+                                           integral=None if preset else integral)
+                run = track(prof, base, comp, dt, ramp=mode in ('mrac', 'preset'))
                 rms[mode] = tracking_rms(run, delay_steps)
             requested = (any(v != 0.0 for v in prof.v), any(w != 0.0 for w in prof.w))
             rms['floor'] = request_floor(prof, dt, delay_steps)
-            rms.setdefault('adaptive', (math.nan, math.nan))
-            ratio, ratio_oracle, ratio_floor, ratio_adaptive = (
+            rms.setdefault('preset', (math.nan, math.nan))
+            ratio, ratio_oracle, ratio_floor, ratio_preset = (
                 tuple(m / p if p > 0.0 else math.inf for m, p in zip(rms[k], rms['kinematic']))
-                for k in ('mrac', 'oracle', 'floor', 'adaptive'))
+                for k in ('mrac', 'oracle', 'floor', 'preset'))
             target = TARGET_PAYLOAD if payload else TARGET_NOMINAL
             ok = all((r <= target) if req else (r <= 1.0) for r, req in zip(ratio, requested))
             out.append(ProfileResult(name, payload, prof.rate, rms['kinematic'], rms['mrac'],
                                      ratio, ratio_oracle, requested, target,
-                                     'PASS' if ok else 'MISS', ratio_floor, ratio_adaptive))
+                                     'PASS' if ok else 'MISS', ratio_floor, ratio_preset))
     return out
 
 
@@ -835,19 +841,19 @@ def format_table(results):
         The table (a trailing ``*`` marks a channel never requested: judged by ratio <= 1).
 
     """
-    adaptive = any(math.isfinite(x) for r in results for x in r.ratio_adaptive)
+    preset = any(math.isfinite(x) for r in results for x in r.ratio_preset)
     lines = ['| profile | payload | rate [Hz] | pass-through RMS v [m/s] / w [rad/s] | '
              'compensator RMS v / w | ratio v / w | '
-             + ('MRAC behind the same inverse, ratio v / w | ' if adaptive else '')
+             + ('config/nav2.yaml alone (MRAC), ratio v / w | ' if preset else '')
              + 'oracle ratio v / w | floor ratio v / w | target | status |',
-             '|---|---|---|---|---|---|' + ('---|' if adaptive else '') + '---|---|---|---|']
+             '|---|---|---|---|---|---|' + ('---|' if preset else '') + '---|---|---|---|']
     for r in results:
         rv, rw = (f'{x:.2f}' + ('' if req else '*') for x, req in zip(r.ratio, r.requested))
         lines.append(f'| `{r.profile}` | {"5 kg" if r.payload else "none"} | {r.rate:.0f} | '
                      f'{r.rms_pass[0]:.4f} / {r.rms_pass[1]:.4f} | '
                      f'{r.rms_mrac[0]:.4f} / {r.rms_mrac[1]:.4f} | {rv} / {rw} | '
-                     + (f'{r.ratio_adaptive[0]:.2f} / {r.ratio_adaptive[1]:.2f} | '
-                        if adaptive else '')
+                     + (f'{r.ratio_preset[0]:.2f} / {r.ratio_preset[1]:.2f} | '
+                        if preset else '')
                      + f'{r.ratio_oracle[0]:.2f} / {r.ratio_oracle[1]:.2f} | '
                      f'{r.ratio_floor[0]:.2f} / {r.ratio_floor[1]:.2f} | '
                      f'<= {r.target:g} | **{r.status}** |')
@@ -871,20 +877,20 @@ def bench_section(results=None):
 
     """
     if results is None:
-        results = benchmark(mode=DROPIN_MODE, integral=dropin_integral())
+        results = benchmark(mode=CALIBRATED_MODE, integral=dropin_integral())
     targets = []
     for r in results:
         req = [ch for ch, q in zip(('v', 'w'), r.requested) if q]
         note = (f'oracle (the true plant, one request ahead) '
                 f'{r.ratio_oracle[0]:.2f} / {r.ratio_oracle[1]:.2f}; floor without prediction '
                 f'{r.ratio_floor[0]:.2f} / {r.ratio_floor[1]:.2f}')
-        if math.isfinite(r.ratio_adaptive[0]):
-            note += (f'; the MRAC behind the same inverse {r.ratio_adaptive[0]:.2f} / '
-                     f'{r.ratio_adaptive[1]:.2f}')
+        if math.isfinite(r.ratio_preset[0]):
+            note += (f'; config/nav2.yaml alone (MRAC) {r.ratio_preset[0]:.2f} / '
+                     f'{r.ratio_preset[1]:.2f}')
         if len(req) < 2:
             note += '; unrequested channel judged by ratio <= 1'
         targets.append({
-            'target': (f'velocity tracking compensator / pass-through on {r.profile} '
+            'target': (f'velocity tracking drop-in (calibrated) / pass-through on {r.profile} '
                        f'({"5 kg payload" if r.payload else "no payload"})'),
             'value': [round(x, 4) for x in r.ratio], 'goal': f'<= {r.target:g} (v, w)',
             'status': r.status, 'note': note})
@@ -902,10 +908,10 @@ def main(argv=None):
         0 when every profile passes, 1 otherwise.
 
     """
-    results = benchmark(mode=DROPIN_MODE, integral=dropin_integral())
+    results = benchmark(mode=CALIBRATED_MODE, integral=dropin_integral())
     print('Velocity tracking behind a velocity source: RMS of measured - requested (shifted by '
-          'the one-packet delay), the wheel-level base with every Kobuki effect on, the drop-in '
-          'settings of config/nav2.yaml.')
+          'the one-packet delay), the wheel-level base with every Kobuki effect on, '
+          "config/nav2.yaml with calibrate's dropin.yaml on the wheel-level base.")
     print(format_table(results))
     return 0 if all(r.status == 'PASS' for r in results) else 1
 

@@ -28,8 +28,8 @@ with ``alpha = K_p / (K_p + k_e)`` and ``tau = T_i / alpha``: a share ``alpha`` 
 ``1 - alpha`` through a first-order lag of ``tau`` (the *creep*). On the wheel-level plant
 (:mod:`kobuki_mrac.core.wheels`, the factory gains) a step reaches about 80 % within 40 ms and
 the last 20 % take seconds; identified from a calibration run: ``alpha`` 0.78-0.79 and ``tau``
-1.3-1.5 s on both channels, with and without the 5 kg payload (the mass only changes the fast
-part). A payload does not change the creep; the firmware gains and the motors do.
+1.38-1.55 s on both channels, with and without the 5 kg payload (the mass only changes the
+fast part). A payload does not change the creep; the firmware gains and the motors do.
 
 The model per channel, sampled with the period ``dt`` (``z`` the lag's state, the command
 held over each period):
@@ -41,7 +41,8 @@ where ``u_eff`` is what the base's fast part answers. :class:`IntegralInverse` s
 ``u[k] = (u_eff[k] - (1 - alpha) z[k]) / alpha`` so that the base's fast part sees the wanted
 ``u_eff`` (a lead-lag of DC gain 1 and high-frequency gain ``1 / alpha``): during an
 acceleration it commands more, after it less, and after a stop it commands the small reverse
-drive that unwinds the firmware's integral instead of letting the base roll on for seconds.
+drive that unwinds the firmware's integral instead of letting the base roll on for seconds
+(``-(1 - alpha) / alpha`` of the creep's state, which then decays with ``alpha tau``).
 :func:`fit_wheel_integral` identifies ``alpha`` and ``tau`` from a recorded run (what
 ``kobuki_mrac calibrate`` drives).
 """
@@ -58,6 +59,8 @@ __all__ = ['WheelIntegral', 'IntegralInverse', 'fit_wheel_integral', 'WheelInteg
 
 
 def _pair(name, val, lo, hi, lo_open):
+    if isinstance(val, (str, bytes)):
+        raise ValueError(f'{name} needs two numbers, got {val!r}')
     try:
         a, b = (float(x) for x in val)
     except (TypeError, ValueError):
@@ -201,6 +204,8 @@ class WheelIntegralFit:
         ``b / (b + c)`` before the clip into the model's range: below 0.5 the lag carries most
         of the response, which is then no fast part plus a creep (a slow base: its own time
         constant is what the fit found).
+    delay : int
+        Command delay of the fit [samples].
 
     """
 
@@ -209,6 +214,7 @@ class WheelIntegralFit:
     rss: tuple
     samples: int
     alpha_fit: tuple = (1.0, 1.0)
+    delay: int = 1
 
 
 #: time constants searched by :func:`fit_wheel_integral` [s]
@@ -245,8 +251,9 @@ def fit_wheel_integral(u, y, dt, delay=1, taus=TAU_GRID):
         Measured speeds at each sample.
     dt : float
         Sample period [s].
-    delay : int
-        Command delay [samples] >= 0.
+    delay : int or sequence of int
+        Command delay [samples] >= 0, or the candidates to search (the one with the smallest
+        mean squared residual over both channels wins, ``WheelIntegralFit.delay``).
     taus : sequence of float
         Time constants searched [s].
 
@@ -261,6 +268,11 @@ def fit_wheel_integral(u, y, dt, delay=1, taus=TAU_GRID):
         On too few samples, non-finite data or a channel without excitation.
 
     """
+    if not isinstance(delay, (int, np.integer)):
+        fits = [fit_wheel_integral(u, y, dt, int(d), taus) for d in delay]
+        if not fits:
+            raise ValueError('no delay candidate given')
+        return min(fits, key=lambda f: sum(f.rss) / f.samples)
     u = np.asarray(u, dtype=float)
     y = np.asarray(y, dtype=float)
     if u.ndim != 2 or u.shape[1] != 2 or y.shape != u.shape:
@@ -297,4 +309,4 @@ def fit_wheel_integral(u, y, dt, delay=1, taus=TAU_GRID):
         dcs.append(float((b + c) / (1.0 - a)) if a != 1.0 else math.inf)
         rsss.append(rss)
     return WheelIntegralFit(WheelIntegral(tuple(alphas), tuple(taus_out)), tuple(dcs),
-                            tuple(rsss), n - k0, tuple(raw))
+                            tuple(rsss), n - k0, tuple(raw), d)
