@@ -33,12 +33,10 @@ import re
 
 from kobuki_mrac.app.supervisor import SupervisorParams
 from kobuki_mrac.core.base import StepDisturbance, ThetaChange
-from kobuki_mrac.core.l1 import L1Gains
 from kobuki_mrac.core.model import KobukiLimits
 from kobuki_mrac.core.mrac import MracGains
 from kobuki_mrac.core.rls import RlsGains
 from kobuki_mrac.core.trajectory import Circle, Lemniscate, Line, RoundedSquare
-from kobuki_mrac.core.wheel_integral import WheelIntegral
 from kobuki_mrac.core.wheels import (floor, Payload, pid_preset, PID_PRESETS, PlantChange,
                                      WheelPlant)
 
@@ -46,7 +44,7 @@ __all__ = ['DEFAULT_SCENARIO', 'NODE_NAMES', 'TRAJECTORY_CLASSES', 'trajectory_k
            'shape_fields', 'trajectory_parameters', 'limits_parameters', 'effects_parameters',
            'scenario_parameters', 'flatten', 'file_parameters', 'DRIVER_COMMAND_TIMEOUT',
            'wheel_plant_parameters', 'build_wheel_plant', 'gains_parameters',
-           'gains_from_parameters', 'l1_from_parameters', 'integral_from_parameters']
+           'gains_from_parameters', 'section_from_parameters']
 
 #: the scenario the tools run by default
 DEFAULT_SCENARIO = 'kobuki-eight'
@@ -329,40 +327,27 @@ def _fields_of(values, prefix, cls):
     return kw
 
 
-def l1_from_parameters(values):
+def section_from_parameters(values, prefix, cls):
     """
-    Build the settings of the ``l1`` mode from the ``l1.*`` values.
+    Build a settings dataclass from its ``<prefix>.*`` values (``l1``: ``L1Gains``, ...).
 
     Parameters
     ----------
     values : dict
         Dotted parameter names to values.
+    prefix : str
+        The namespace (``l1``, ``integral``).
+    cls : type
+        The dataclass (:class:`kobuki_mrac.core.l1.L1Gains`,
+        :class:`kobuki_mrac.core.wheel_integral.WheelIntegral`).
 
     Returns
     -------
-    L1Gains
+    object
         A field the values do not state keeps its default.
 
     """
-    return L1Gains(**_fields_of(values, 'l1', L1Gains))
-
-
-def integral_from_parameters(values):
-    """
-    Build the creep of the wheel loops' integral from the ``integral.*`` values.
-
-    Parameters
-    ----------
-    values : dict
-        Dotted parameter names to values.
-
-    Returns
-    -------
-    WheelIntegral
-        A field the values do not state keeps its default (``alpha = 1``: no inverse).
-
-    """
-    return WheelIntegral(**_fields_of(values, 'integral', WheelIntegral))
+    return cls(**_fields_of(values, prefix, cls))
 
 
 def flatten(params, prefix=''):

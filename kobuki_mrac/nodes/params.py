@@ -61,9 +61,8 @@ from kobuki_mrac.core.wheel_integral import WheelIntegral
 from kobuki_mrac.core.wheels import FLOORS, PID_PRESETS, WheelPlant
 from kobuki_mrac.nodes.parameters import dataclass_specs, Spec
 from kobuki_mrac.presets import (build_wheel_plant, DRIVER_COMMAND_TIMEOUT, effects_parameters,
-                                 gains_from_parameters, integral_from_parameters,
-                                 l1_from_parameters, limits_parameters, shape_fields,
-                                 wheel_plant_parameters)
+                                 gains_from_parameters, limits_parameters,
+                                 section_from_parameters, shape_fields, wheel_plant_parameters)
 
 __all__ = ['DEFAULT_PERIOD', 'DEFAULT_TRAJECTORY',
            'limits_specs', 'build_limits', 'trajectory_kind_spec', 'trajectory_specs',
@@ -363,8 +362,9 @@ def build_mrac(values):
     theta0 = Theta.from_array(values['theta0'])
     return MracConfig(values['mode'], theta0, gains, rls, build_limits(values),
                       values['control_period'], values['input_timeout'], build_guard(values),
-                      values['input.suspect_hold'], supervisor, l1_from_parameters(values),
-                      integral_from_parameters(values))
+                      values['input.suspect_hold'], supervisor,
+                      section_from_parameters(values, 'l1', L1Gains),
+                      section_from_parameters(values, 'integral', WheelIntegral))
 
 
 # --------------------------------------------------------------------------- fake base
