@@ -36,8 +36,8 @@ twin's free run on the held-out rest (``--hold-out``, default the last 30 %), an
   firmware wheel loops' integral identified on the same part of the run
   (:func:`kobuki_mrac.core.wheel_integral.fit_wheel_integral`): ``mode: kinematic`` and
   ``integral.*``, the request through the inverse of the creep; without it (its fit's DC gain
-  outside 0.8-1.25, its ``tau`` not 3 x the first-order fit's time constant, most of the
-  response in the lag): ``theta0`` alone, the preset's MRAC;
+  outside 0.8-1.25, its ``tau`` at an end of the grid or not 3 x the first-order fit's time
+  constant, most of the response in the lag): ``theta0`` alone, the preset's MRAC;
 - ``report.json``: theta, delay, fit figures, excitation verdicts, held-out R^2, the creep,
   the run;
 - ``bag/``: the recording; ``path.png``, ``held_out.png``: the path in the square, the twin's
@@ -170,7 +170,8 @@ def _dropin_yaml(theta, creep, source):
                             'tau': [round(x, 4) for x in creep.tau]}
         what = "the request through the inverse of the wheel loops' creep, no adaptive law"
     else:
-        what = "no creep identified: config/nav2.yaml's MRAC with this theta0"
+        what = ("no inverse of the wheel loops' creep (report.json: integral.reason): "
+                "config/nav2.yaml's MRAC with this theta0")
     head = (f'# Drop-in overlay of config/nav2.yaml identified by `kobuki_mrac calibrate` from '
             f'{source}: {what}\n')
     # any namespace, as config/nav2.yaml (nav2.launch.xml has a namespace argument)

@@ -189,6 +189,14 @@ def test_the_creep_state_survives_a_restart_of_the_reference_model():
     assert comp.update(6.04, (0.5, 0.0), (0.5, 0.0)).v_cmd == pytest.approx(0.5, abs=1e-3)
     comp.set_integral(None)
     assert comp.integral is None
+    # at rest the sensors' noise is no speed: a channel requested at zero gets no drive
+    comp = MracCompensator(theta_set('kobuki_nominal'), 'kinematic', dt=DT,
+                           hold_unrequested=True, integral=vp.dropin_integral())
+    comp.resume((0.004, 0.001))  # an encoder tick, the gyro's bias
+    out = comp.update(0.0, (0.004, 0.001), (0.3, 0.0))
+    assert out.w_cmd == 0.0 and out.v_cmd == pytest.approx(0.3 / 0.792)
+    with pytest.raises(ValueError, match='integer'):
+        fit_wheel_integral(np.zeros((100, 2)), np.zeros((100, 2)), DT, 1.5)
 
 
 def test_the_inverse_is_no_robust_law():

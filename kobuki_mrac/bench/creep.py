@@ -26,8 +26,8 @@ behind the inverse; odometry-tracking RMS over the scenario's window and the com
 variation over the kinematic-only command's. The same four over the robustness family
 (:func:`kobuki_mrac.core.scenarios.robustness_family`: the creep identified on the nominal base
 kept while the delay, the firmware's gains, the speed filter, the friction and the payload
-change), where the inverse's values are wrong for the loop. Reported, not judged: no target of
-the issues names the inverse.
+change), where the inverse's values are wrong once the firmware's gains differ. Reported, not
+judged: no target of the issues names the inverse.
 """
 
 from kobuki_mrac.app.excitation import identify_wheel_integral

@@ -215,8 +215,9 @@ def markdown_report(results):
                      f"TurtleBot2 (alpha {integ['alpha'][0]:.3f} / {integ['alpha'][1]:.3f}, "
                      f"tau {integ['tau'][0]:.2f} / {integ['tau'][1]:.2f} s) and kept for every "
                      'scenario; then the robustness family (kobuki-eight with one property of '
-                     'the base changed at a time, the same inverse kept: its values wrong for '
-                     'the loop); variation as a ratio to the kinematic-only command. Reported, '
+                     'the base changed at a time, the same inverse kept: wrong where the '
+                     "firmware's gains differ); variation as a ratio to the kinematic-only "
+                     'command. Reported, '
                      'not judged.\n')
         parts.append(creep['markdown'])
     comp = results.get('compute')

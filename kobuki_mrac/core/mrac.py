@@ -339,7 +339,10 @@ class MracCompensator:
 
     def set_integral(self, model):
         """
-        Set (or remove) the inverse of the wheel loops' creep; its state starts empty.
+        Set (or remove) the inverse of the wheel loops' creep, keeping the creep's state.
+
+        A new inverse in place of one keeps its state (the firmware's integral did not change);
+        the first one starts at the last measured speed (at rest: empty).
 
         Parameters
         ----------
@@ -354,7 +357,7 @@ class MracCompensator:
             if old is not None:
                 self.integral.z = list(old.z)
             elif getattr(self, '_last', None) is not None:
-                self.integral.z = [float(x) for x in self._last[0]]
+                self.integral.start_at(self._last[0])
 
     def set_gains(self, gains):
         """
@@ -454,8 +457,9 @@ class MracCompensator:
         self._u_eff = (0.0, 0.0)  # what the base's fast part answers of it (the estimator's)
         if self.integral is not None:
             # the firmware's integral holds what keeps the base at its speed: in a steady state
-            # the creep's state is the speed (a gap, a mode change: not an empty integral)
-            self.integral.z = [float(x0[0]), float(x0[1])]
+            # the creep's state is the speed (a gap, a mode change: not an empty integral);
+            # a base at rest (sensor noise) starts empty
+            self.integral.start_at(x0)
         self._handoff_lp = [0.0, 0.0]  # low-pass of the correction (what the base took over)
         self._sat_run = 0  # consecutive saturated commands
         self.l1.reset()

@@ -53,13 +53,13 @@ state and the command delay known, saturated at the velocity limits; on the whee
 controller on the true base's exact state, with the request one packet ahead (what the metric's
 delay shift allows). Neither is a controller one can build (they know the truth), but they show
 what the base and its limits leave possible; the wheel oracle is no optimum, though (its move
-penalty, its response measured at one operating point): the drop-in settings, the inverse of
-the wheel loops' creep (:mod:`kobuki_mrac.core.wheel_integral`), are ahead of it on v behind
-ramps (0.25 against 0.38 of the pass-through on ``nav2-ramps``). A second reference,
-:func:`request_floor`, needs no plant: a command answers a request from the next sample on,
-one sample later than the metric's shift, so a compensator that does not predict the requests
-misses every change of the held request by one sample, even on a perfect base. On
-unpredictable steps (``teleop-steps``) that floor binds every causal compensator: measured
+penalty, its response measured at one operating point): the calibrated drop-in mode
+(``dropin.yaml``: the inverse of the wheel loops' creep, :mod:`kobuki_mrac.core.wheel_integral`)
+is ahead of it on v behind ramps (0.25 against 0.38 of the pass-through on ``nav2-ramps``). A
+second reference, :func:`request_floor`, needs no plant: a command answers a request from the
+next sample on, one sample later than the metric's shift, so a compensator that does not
+predict the requests misses every change of the held request by one sample, even on a perfect
+base. On unpredictable steps (``teleop-steps``) that floor binds every causal compensator: measured
 0.63 / 0.56 of the pass-through without payload, 0.58 / 0.52 with it, above the targets.
 
 ``python -m kobuki_mrac.core.velocity_profiles`` prints the table with PASS/MISS per profile;

@@ -55,7 +55,11 @@ import numpy as np
 from kobuki_mrac.core.fields import documented
 
 __all__ = ['WheelIntegral', 'IntegralInverse', 'fit_wheel_integral', 'WheelIntegralFit',
-           'TAU_GRID']
+           'TAU_GRID', 'AT_REST']
+
+#: below these measured speeds ``(v, w)`` [m/s, rad/s] a channel is at rest (a few encoder
+#: ticks per period, 4.3 mm/s per wheel each; the gyro's noise and bias are below 0.01 rad/s)
+AT_REST = (0.01, 0.02)
 
 
 def _pair(name, val, lo, hi, lo_open):
@@ -131,6 +135,21 @@ class IntegralInverse:
     def reset(self):
         """Forget the creep's state (the base at rest, its integral empty)."""
         self.z = [0.0, 0.0]
+
+    def start_at(self, x):
+        """
+        Start the creep's state at a steady speed (its integral holds what keeps it there).
+
+        A channel slower than :data:`AT_REST` starts empty: sensor noise (an encoder tick, the
+        gyro's noise and bias) is no speed, and a channel at rest must get no drive.
+
+        Parameters
+        ----------
+        x : sequence of float
+            Measured ``(v, w)`` [m/s, rad/s].
+
+        """
+        self.z = [float(xi) if abs(xi) > r else 0.0 for xi, r in zip(x, AT_REST)]
 
     def command(self, u_eff):
         """
@@ -268,7 +287,7 @@ def fit_wheel_integral(u, y, dt, delay=1, taus=TAU_GRID):
         On too few samples, non-finite data or a channel without excitation.
 
     """
-    if not isinstance(delay, (int, np.integer)):
+    if np.ndim(delay) > 0:
         fits = [fit_wheel_integral(u, y, dt, int(d), taus) for d in delay]
         if not fits:
             raise ValueError('no delay candidate given')
@@ -278,8 +297,8 @@ def fit_wheel_integral(u, y, dt, delay=1, taus=TAU_GRID):
     if u.ndim != 2 or u.shape[1] != 2 or y.shape != u.shape:
         raise ValueError('u and y must be arrays of shape (n, 2)')
     d = int(delay)
-    if d < 0:
-        raise ValueError(f'delay must be >= 0, got {delay!r}')
+    if d < 0 or d != delay:
+        raise ValueError(f'delay must be an integer >= 0, got {delay!r}')
     n = len(u)
     k0 = 2 + d
     if n < k0 + 50:
