@@ -149,6 +149,16 @@ class Listener:
         return len(e) >= CONVERGED_SAMPLES and max(e[-CONVERGED_SAMPLES:]) < CONVERGED \
             and moving
 
+    def state(self, since):
+        """Describe what came in since ``since`` (for a failure's message)."""
+        e = [x for t, x in self.err if t >= since]
+        gt = [(round(v, 3), round(w, 3)) for t, v, w in self.gt if t >= since]
+        return (f'{len(e)} tracking errors since (last {CONVERGED_SAMPLES} max '
+                f'{max(e[-CONVERGED_SAMPLES:]) if e else None}), {len(gt)} ground truths '
+                f'(last {gt[-3:]}), {sum(1 for t, _, _ in self.cmds if t >= since)} commands '
+                f'(last {self.cmds[-3:]}), {sum(1 for t in self.diag_times if t >= since)} base '
+                f'diagnostics')
+
     def hears_all(self, since):
         """Tell whether commands and the base's diagnostics have come in since ``since``."""
         return any(t >= since for t, _, _ in self.cmds[-5:]) and \
@@ -251,8 +261,10 @@ def test_kill_9_of_any_node_stops_the_base_and_a_restart_converges(tmp_path):
             procs.start(name)
             t_restart = time.monotonic()
             assert listener.spin_until(lambda: listener.converged(t_restart)
-                                       and listener.hears_all(t_restart), 90.0), \
-                (name, procs.tail())
+                                       and listener.hears_all(t_restart), 90.0), (
+                f'{name} restarted, no reconvergence seen within 90 s: '
+                f'{listener.state(t_restart)}; logs:\n'
+                + '\n'.join(f'--- {k}\n{v}' for k, v in procs.tail().items()))
             report[name]['reconverged_s'] = round(time.monotonic() - t_restart, 1)
         lim_v, lim_w = 0.7, math.pi
         assert all(math.isfinite(v) and math.isfinite(w) and abs(v) <= lim_v + 1e-9
