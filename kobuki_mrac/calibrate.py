@@ -63,9 +63,9 @@ import time
 import numpy as np
 
 from kobuki_mrac.app import topics
-from kobuki_mrac.app.calibration import r2, refusal, twin_free_run
+from kobuki_mrac.app.calibration import creep_refusal, r2, refusal, twin_free_run
 from kobuki_mrac.app.excitation import ExcitationPlanner, ExcitationPolicy, Geofence
-from kobuki_mrac.core.wheel_integral import fit_wheel_integral, TAU_GRID
+from kobuki_mrac.core.wheel_integral import fit_wheel_integral
 from kobuki_mrac.tools.common import output_dir, tool_main, ToolParser, UserError, write_json
 
 __all__ = ['main', 'build_parser', 'run', 'identify_run', 'CalibrationResult', 'PACKET']
@@ -111,23 +111,13 @@ def identify_run(bag, end=None):
     return ident, packets
 
 
-#: the DC gain of an identified creep outside this range means the data do not fit its model
-CREEP_DC_GAIN = (0.8, 1.25)
-#: a creep's time constant is at least this many times the first-order fit's of its channel
-CREEP_TIME_SCALES = 3.0
-
-
 def _creep(samples, delay_steps, time_constants, progress):
     """
     Return ``(fit, why)``: the wheel loops' creep, and why dropin.yaml leaves it out (or None).
 
-    A creep is a second, slower time scale: its ``tau`` must be at least
-    :data:`CREEP_TIME_SCALES` times the first-order fit's time constant of the same channel
-    (``time_constants``: ``tau_v``, ``tau_w``). On a first-order base the fit has two exact
-    answers (the fast part or the lag) and finds the base's own time constant as ``tau``. A
-    ``tau`` at an end of the searched grid is no estimate either. ``delay_steps``: the command
-    delay in odometry samples, as the identification found it (the fit searches from one
-    below it to two above).
+    ``delay_steps``: the command delay in odometry samples, as the identification found it
+    (the fit searches from one below it to two above); ``why`` from
+    :func:`kobuki_mrac.app.calibration.creep_refusal`.
     """
     dt = float(np.median(np.diff(samples[:, 0])))
     try:
@@ -136,25 +126,9 @@ def _creep(samples, delay_steps, time_constants, progress):
         fit = fit_wheel_integral(samples[:, 6:8], samples[:, 4:6], dt,
                                  range(max(0, delay_steps - 1), delay_steps + 3))
     except ValueError as exc:
-        why = f'no creep identified ({exc})'
-        fit = None
+        fit, why = None, f'no creep identified ({exc})'
     else:
-        lo, hi = CREEP_DC_GAIN
-        why = None
-        if not all(lo <= g <= hi for g in fit.dc_gain):
-            why = (f'the DC gain of its fit is {fit.dc_gain[0]:.3f} / {fit.dc_gain[1]:.3f}, '
-                   f'outside {lo:g}-{hi:g}')
-        elif any(t in (TAU_GRID[0], TAU_GRID[-1]) for t in fit.model.tau):
-            why = (f'its time constant {fit.model.tau[0]:.2f} / {fit.model.tau[1]:.2f} s is at '
-                   f'an end of the searched {TAU_GRID[0]:g}-{TAU_GRID[-1]:g} s')
-        elif any(t < CREEP_TIME_SCALES * time_constants[k]
-                 for t, k in zip(fit.model.tau, ('tau_v', 'tau_w'))):
-            why = (f'its time constants {fit.model.tau[0]:.2f} / {fit.model.tau[1]:.2f} s are not '
-                   f'{CREEP_TIME_SCALES:g} x the base\'s own ({time_constants["tau_v"]:.2f} / '
-                   f'{time_constants["tau_w"]:.2f} s): no second, slower time scale')
-        elif min(fit.alpha_fit) < 0.5:
-            why = (f'the lag carries most of the response (alpha {fit.alpha_fit[0]:.2f} / '
-                   f'{fit.alpha_fit[1]:.2f}): no fast part plus a creep')
+        why = creep_refusal(fit, time_constants)
     if why:
         progress(f"calibrate: no inverse of the wheel loops' creep in dropin.yaml: {why}")
     return fit, why
@@ -495,11 +469,8 @@ def run(opts, progress=None, observe=None):
                          'free_run_r2': held, 'twin': 'theta model with the identified command '
                          'delay, driven by the recorded commands from the measured start'},
             'warnings': list(ident.warnings),
-            'integral': {'written': False, 'reason': creep_why} if creep is None else {
-                'alpha': list(creep.model.alpha), 'tau': list(creep.model.tau),
-                'dc_gain': list(creep.dc_gain), 'alpha_fit': list(creep.alpha_fit),
-                'delay_samples': creep.delay,
-                'written': creep_why is None, 'reason': creep_why},
+            'integral': {**(creep.summary() if creep is not None else {}),
+                         'written': creep_why is None, 'reason': creep_why},
             'run': {'samples': int(len(samples)), 'duration': float(t[-1] - t[0]),
                     'square': policy.side, 'margin': policy.margin,
                     'max_abs_x': float(max(abs(p[0]) for p in loc)),

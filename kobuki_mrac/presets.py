@@ -312,8 +312,8 @@ def gains_from_parameters(values):
     mk = _fields_of(values, 'mrac', MracGains)
     if 'b_m' in mk and len(mk['b_m']) == 2 and all(x == 0.0 for x in mk['b_m']):
         mk['b_m'] = None
-    return MracGains(**mk), RlsGains(**_fields_of(values, 'rls', RlsGains)), \
-        SupervisorParams(**_fields_of(values, 'supervisor', SupervisorParams))
+    return MracGains(**mk), section_from_parameters(values, 'rls', RlsGains), \
+        section_from_parameters(values, 'supervisor', SupervisorParams)
 
 
 def _fields_of(values, prefix, cls):

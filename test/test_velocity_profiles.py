@@ -241,3 +241,25 @@ def test_predict_is_the_drive_stepped_and_leaves_the_base_alone(plant):
                                        rel=1e-12, abs=1e-12)
         assert row[1] == pytest.approx(fork.s[4], rel=1e-12, abs=1e-12)
     assert base.s == before and fork.s != before
+
+
+def test_the_nominal_creep_on_other_wheel_loops():
+    """
+    The bench's mismatch table: why config/nav2.yaml ships without the inverse.
+
+    Measured: the nominal base's creep on the integral-dominant loop 1.30 / 1.45 on nav2-ramps
+    (worse than the pass-through), on PID gains x0.5 0.46 / 0.44; the own fits of those two
+    loops have a tau at the grid's end (refused), PID gains x1.5's is accepted (0.38 / 0.59).
+    """
+    from kobuki_mrac.app.excitation import identify_wheel_integral
+    from kobuki_mrac.bench.velocity import run_mismatch
+    rows = {r['loop']: r for r in run_mismatch(identify_wheel_integral(vp.wheel_base(False, 0)))[
+        'rows']}
+    idl = rows['integral-dominant PID']
+    assert min(idl['nominal']['nav2-ramps']) > 1.0 and idl['own'] is None
+    assert 'end of the searched' in idl['own_refused']
+    assert max(rows['PID gains x0.5']['nominal']['nav2-ramps']) < 0.5 * 1.5
+    assert rows['PID gains x0.5']['own'] is None
+    x15 = rows['PID gains x1.5']
+    assert x15['own_refused'] is None
+    assert all(o < n for o, n in zip(x15['own']['nav2-ramps'], x15['nominal']['nav2-ramps']))

@@ -19,7 +19,8 @@ The identified twin is what the params file gives ``fake_kobuki``: the theta mod
 identified command delay, no other effect. :func:`twin_free_run` drives it with the recorded
 commands from the measured velocity at the first sample and never looks at the measurement
 again (a free run: the strictest test of a model), :func:`r2` scores it per channel.
-:func:`refusal` says why a run cannot be used (None when it can).
+:func:`refusal` says why a run cannot be used (None when it can), :func:`creep_refusal` why its
+fit of the wheel loops' creep cannot be (the drop-in overlay then leaves the inverse out).
 """
 
 import math
@@ -28,9 +29,10 @@ import numpy as np
 
 from kobuki_mrac.core.base import BaseEffects, KobukiBase
 from kobuki_mrac.core.model import KobukiLimits
+from kobuki_mrac.core.wheel_integral import TAU_GRID
 
 __all__ = ['twin_free_run', 'r2', 'refusal', 'MIN_HELD_OUT_R2', 'EXCITED_VERDICTS',
-           'MIN_COMMAND_STD']
+           'MIN_COMMAND_STD', 'creep_refusal', 'CREEP_DC_GAIN', 'CREEP_TIME_SCALES']
 
 #: a held-out free-run R^2 below this (either channel) refuses the run
 MIN_HELD_OUT_R2 = 0.9
@@ -149,4 +151,55 @@ def refusal(channels, held_out, held_out_std=None):
             return (f'the identified model does not predict the held-out part of the run: '
                     f'free-run R^2 {ch} {val:.3f} < {MIN_HELD_OUT_R2} (the robot may not follow '
                     f'the theta model; check the odometry and the floor)')
+    return None
+
+
+#: the DC gain of an identified creep outside this range means the data do not fit its model
+CREEP_DC_GAIN = (0.8, 1.25)
+#: a creep's time constant is at least this many times the first-order fit's of its channel
+CREEP_TIME_SCALES = 3.0
+
+
+def creep_refusal(fit, time_constants=None, taus=TAU_GRID):
+    """
+    Say why a fit of the wheel loops' creep cannot be used for the inverse.
+
+    A creep is a second, slower time scale: its ``tau`` must be at least
+    :data:`CREEP_TIME_SCALES` times the first-order fit's time constant of the same channel.
+    On a first-order base the fit has two exact answers (the fast part or the lag) and finds
+    the base's own time constant as ``tau``. A ``tau`` at an end of the searched grid is no
+    estimate either.
+
+    Parameters
+    ----------
+    fit : kobuki_mrac.core.wheel_integral.WheelIntegralFit
+        The fit.
+    time_constants : dict, optional
+        ``tau_v``, ``tau_w`` of the first-order (theta) fit of the same run [s]; without them
+        the time-scale check is skipped.
+    taus : sequence of float
+        The grid the fit searched.
+
+    Returns
+    -------
+    str or None
+        The reason, None when the fit is good.
+
+    """
+    lo, hi = CREEP_DC_GAIN
+    if not all(lo <= g <= hi for g in fit.dc_gain):
+        return (f'the DC gain of its fit is {fit.dc_gain[0]:.3f} / {fit.dc_gain[1]:.3f}, '
+                f'outside {lo:g}-{hi:g}')
+    if any(t in (taus[0], taus[-1]) for t in fit.model.tau):
+        return (f'its time constant {fit.model.tau[0]:.2f} / {fit.model.tau[1]:.2f} s is at '
+                f'an end of the searched {taus[0]:g}-{taus[-1]:g} s')
+    if time_constants is not None and any(
+            t < CREEP_TIME_SCALES * time_constants[k]
+            for t, k in zip(fit.model.tau, ('tau_v', 'tau_w'))):
+        return (f'its time constants {fit.model.tau[0]:.2f} / {fit.model.tau[1]:.2f} s are not '
+                f'{CREEP_TIME_SCALES:g} x the base\'s own ({time_constants["tau_v"]:.2f} / '
+                f'{time_constants["tau_w"]:.2f} s): no second, slower time scale')
+    if min(fit.alpha_fit) < 0.5:
+        return (f'the lag carries most of the response (alpha {fit.alpha_fit[0]:.2f} / '
+                f'{fit.alpha_fit[1]:.2f}): no fast part plus a creep')
     return None

@@ -109,8 +109,7 @@ def run_creep(scenarios=CREEP_SCENARIOS, seed=0, log=None, family=True, duration
         if log:
             log(f'creep family {label}: ' + ', '.join(
                 f'{k} {fam[-1][k]["rms"] * 1e3:.2f} mm' for k in CREEP_RUNS))
-    res = {'integral': {'alpha': list(fit.model.alpha), 'tau': list(fit.model.tau),
-                        'dc_gain': list(fit.dc_gain)}, 'rows': rows, 'family': fam}
+    res = {'integral': fit.summary(), 'rows': rows, 'family': fam}
     res['markdown'] = creep_markdown(res)
     return res
 

@@ -205,6 +205,14 @@ def markdown_report(results):
                      '(each change of the request one sample late). Both as ratios to the '
                      'pass-through; `*`: a channel never requested.\n')
         parts.append(vel['markdown'] + '\n')
+        mis = vel.get('mismatch')
+        if mis:
+            parts.append('The same inverse on wheel loops unlike the nominal one (the shipped '
+                         "values on a robot whose firmware gains differ), and each loop's own "
+                         "calibration (refused: the fit fails calibrate's checks, "
+                         "config/nav2.yaml's MRAC stays); compensator / pass-through, no "
+                         'payload:\n')
+            parts.append(mis['markdown'])
     creep = results.get('creep')
     if creep:
         integ = creep['integral']

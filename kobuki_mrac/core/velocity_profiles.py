@@ -719,7 +719,7 @@ class ProfileResult(NamedTuple):
     ratio_preset: tuple = (math.nan, math.nan)
 
 
-def wheel_base(payload, seed):
+def wheel_base(payload, seed, plant=None):
     """
     Build the wheel-level benchmark base: a TurtleBot2, every Kobuki effect on.
 
@@ -729,6 +729,8 @@ def wheel_base(payload, seed):
         With the 5 kg payload of ``kobuki-payload`` (5 cm ahead of the axle).
     seed : int
         Noise seed.
+    plant : WheelPlant, optional
+        Another wheel-level TurtleBot2 (its payload replaced; default the nominal one).
 
     Returns
     -------
@@ -736,12 +738,14 @@ def wheel_base(payload, seed):
         At rest at the origin.
 
     """
-    plant = WheelPlant(payload=PAYLOAD if payload else Payload())
+    plant = (plant if plant is not None else WheelPlant()).replace(
+        payload=PAYLOAD if payload else Payload())
     return WheelBase(plant, KobukiLimits(), BaseEffects.kobuki(), seed=seed)
 
 
 def benchmark(base_factory=None, seed=0, payloads=(False, True), names=PROFILE_NAMES,
-              gains=None, dt=0.02, delay_steps=1, plant='wheels', mode='mrac', integral=None):
+              gains=None, dt=0.02, delay_steps=1, plant='wheels', mode='mrac', integral=None,
+              wheel_plant=None):
     """
     Run every profile with and without the payload, pass-through and with the compensator.
 
@@ -771,6 +775,8 @@ def benchmark(base_factory=None, seed=0, payloads=(False, True), names=PROFILE_N
     integral : WheelIntegral, optional
         The creep the compensator inverts (:mod:`kobuki_mrac.core.wheel_integral`; None: none),
         identified on a run of its own, never on the profiles.
+    wheel_plant : WheelPlant, optional
+        The wheel-level base (``plant='wheels'``; default the nominal TurtleBot2).
 
     Returns
     -------
@@ -795,7 +801,7 @@ def benchmark(base_factory=None, seed=0, payloads=(False, True), names=PROFILE_N
                 ('preset',) if comp_mode != 'mrac' or integral is not None else ())
             for mode in runs:
                 if plant_kind == 'wheels':
-                    base = wheel_base(payload, seed)
+                    base = wheel_base(payload, seed, wheel_plant)
                 else:
                     base = factory(plant, seed)
                 if mode == 'oracle' and plant_kind == 'wheels':

@@ -235,6 +235,12 @@ class WheelIntegralFit:
     alpha_fit: tuple = (1.0, 1.0)
     delay: int = 1
 
+    def summary(self):
+        """Return the fit's figures as plain lists (for JSON reports)."""
+        return {'alpha': list(self.model.alpha), 'tau': list(self.model.tau),
+                'dc_gain': list(self.dc_gain), 'alpha_fit': list(self.alpha_fit),
+                'delay_samples': self.delay}
+
 
 #: time constants searched by :func:`fit_wheel_integral` [s]
 TAU_GRID = tuple(float(x) for x in np.geomspace(0.1, 10.0, 80))
