@@ -178,6 +178,30 @@ def test_output_finite_and_within_limits(mode, limits):
         prev = (o.v_cmd, o.w_cmd)
 
 
+@pytest.mark.parametrize('theta', [KOBUKI, Theta(0.05, 0.05, 0.0, 1.0, 0.0, 1.0)],
+                         ids=['kobuki', 'faster-than-the-model'])
+@pytest.mark.parametrize('mode', MODES)
+def test_rate_limited_step_from_the_bound_is_not_scaled_back(mode, theta):
+    """
+    Check that a channel the acceleration limiter holds moves by its full rate in every mode.
+
+    From a command held at ``v_max`` (w = 0), a request far beyond both bounds: v stays at its
+    bound and w rises by exactly ``alpha_max dt``. Rate limiting before the velocity limits
+    gave (0.7 + a dt, alpha dt), which the curvature-keeping scale then cut to w = alpha dt x
+    0.7 / (0.7 + a dt), 1.4 % less: until 2026-12-22 in the kinematic mode, and in the mrac and
+    fixed modes whenever the law's velocity gain ``l1`` was projected to 0 (a plant estimated
+    faster than the reference model; the mode flag and that gain shared a name).
+    """
+    lim = KobukiLimits(v_max=0.7, a_max=0.5, a_min=0.6, alpha_max=3.5, alpha_min=4.2)
+    comp = MracCompensator(theta, mode, limits=lim)
+    comp.reset((0.7, 0.0))
+    comp._u_sent = (0.7, 0.0)   # the command the base executes now: at its bound
+    o = comp.update(0.0, (0.7, 0.0), (50.0, 100.0))
+    assert o.v_cmd == pytest.approx(0.7, abs=1e-12)
+    assert o.w_cmd == pytest.approx(3.5 * DT, rel=1e-12)
+    assert o.saturated
+
+
 def test_non_finite_input_is_refused():
     """
     Check that NaN or inf measurements or commands raise ValueError (never a NaN command).

@@ -562,23 +562,24 @@ class MracCompensator:
         if not (isfinite(v) and isfinite(w) and isfinite(vc) and isfinite(wc)):
             raise ValueError('non-finite input to the compensator')
         mode = self.mode
-        l1 = mode == 'l1'
-        uses_rls = mode == 'mrac' or (l1 and self.l1.gains.nominal == 'rls')
+        l1_law = mode == 'l1'
+        uses_rls = mode == 'mrac' or (l1_law and self.l1.gains.nominal == 'rls')
         adapt = uses_rls and not self._frozen
         # the l1 mode's nominal model learns nothing while the command saturates (a stall
         # would teach it a 5 s time constant; the MRAC has the supervisor for that)
         if adapt and self._last is not None and not (
-                l1 and self._sat_run and self._sat_run * self.dt >= self.l1.gains.freeze_after):
+                l1_law and self._sat_run
+                and self._sat_run * self.dt >= self.l1.gains.freeze_after):
             self.rls.update(t, (v, w), self._u_eff)
         rls_t = self.rls.theta_tuple
         fb = self._fallback
         if fb is not None:
             th = fb
         else:
-            th = rls_t if ((mode == 'mrac' and g.indirect) or (l1 and uses_rls)) \
+            th = rls_t if ((mode == 'mrac' and g.indirect) or (l1_law and uses_rls)) \
                 else self._theta0_t
         direct = mode == 'mrac' and fb is None and not self._pass_through
-        l1 = l1 and fb is None and not self._pass_through
+        l1_law = l1_law and fb is None and not self._pass_through
         vm, wm = self.x_m
         e1, e2 = v - vm, w - wm
         adapting = False
@@ -621,7 +622,7 @@ class MracCompensator:
         passing = self.mode == 'kinematic' or self._pass_through
         if mode == 'l1':  # its own feedforward weight, in the law and the reference model
             c1, c2 = self.l1.gains.feedforward
-        if l1:
+        if l1_law:
             # nominal part on the reference model's state (no measured velocity in it), the
             # uncertainty estimate from the last period through the low-pass C (core.l1)
             # the linear part of the model only: the coupling terms are in sigma (a nominal
@@ -644,7 +645,7 @@ class MracCompensator:
             theta_c, beta1, beta2 = zoh_ideal_tuple(th, g.a_m, g.b_m_eff, w, self.dt)
         if passing:
             u1, u2 = vc, wc
-        elif not l1:
+        elif not l1_law:
             if direct:
                 m1, m2, m3, m4, l1, l2, l3, l4 = map(operator.add, theta_c, d)
             else:
@@ -682,12 +683,9 @@ class MracCompensator:
         lim = self.limits
         if lim.a_max is not None or lim.a_min is not None or lim.alpha_max is not None \
                 or lim.alpha_min is not None:
-            if l1:
-                # into the velocity limits first: a rate-limited step from a command at its
-                # bound must not be scaled back by more than the rate limit allows
-                q1, q2, _ = saturate(u1, u2, lim)
-            else:
-                q1, q2 = u1, u2
+            # into the velocity limits first: a rate-limited step from a command at its bound
+            # must not be scaled back by more than the rate limit allows
+            q1, q2, _ = saturate(u1, u2, lim)
             s1, s2 = accel_limit(q1, q2, self._u_sent[0], self._u_sent[1], lim, self.dt)
         else:
             s1, s2 = u1, u2
