@@ -43,10 +43,12 @@ so a value the file sets is simply not passed.
 """
 
 import os
+import sys
 import time
 
 from kobuki_mrac.app import topics
-from kobuki_mrac.tools.common import tool_main, ToolParser, user_scenario, UserError
+from kobuki_mrac.tools.common import (check_output, seed_arg, tool_main, ToolParser,
+                                      user_scenario, UserError)
 
 __all__ = ['main', 'demo', 'run', 'parameters', 'make_bag_tap', 'RECORDED_TOPICS',
            'FLAG_DEFAULTS']
@@ -136,7 +138,7 @@ def _parser():
                    help='the fake base owns /clock (deterministic, faster than real time)')
     p.add_argument('--duration', type=float, default=None,
                    help='run time [s] (default: the scenario duration)')
-    p.add_argument('--seed', type=int, default=None, help='noise seed of the fake base (0)')
+    p.add_argument('--seed', type=seed_arg, default=None, help='noise seed of the fake base (0)')
     p.add_argument('--no-fake', action='store_true', help='no fake base: a real robot or sim')
     p.add_argument('--params-file', default=None,
                    help='ROS parameter file for the nodes: its values beat those of the '
@@ -193,10 +195,41 @@ def _check_args(opts):
         if path is not None and os.path.exists(path) and not (
                 os.path.isdir(path) and not os.listdir(path)) and not opts.overwrite:
             raise UserError(f'{path} exists and is not an empty folder')
+    if opts.out is not None:
+        check_output(opts.out, opts.overwrite, (opts.params_file, opts.record))
+    if opts.record is not None:
+        check_output(opts.record, False, (opts.params_file,))
     if opts.record is not None and os.path.exists(opts.record):
         if opts.overwrite and os.path.isdir(opts.record) and os.listdir(opts.record):
             raise UserError(f'refusing to overwrite the bag folder {opts.record}')
     return sc
+
+
+def undeclared_lines(data, nodes):
+    """
+    Name what a params file sets for a node that the node does not declare (rclpy ignores it).
+
+    Parameters
+    ----------
+    data : dict or None
+        The loaded params file.
+    nodes : sequence of rclpy.node.Node
+        The nodes built with it.
+
+    Returns
+    -------
+    list of str
+        One line per node with such keys (a typo such as ``mrac.gama`` would go unnoticed).
+
+    """
+    from kobuki_mrac.nodes.parameters import undeclared
+    from kobuki_mrac.presets import file_parameters
+    out = []
+    for node in nodes if data else ():
+        unknown = undeclared(node, file_parameters(data, node.get_name(), node.get_namespace()))
+        if unknown:
+            out.append(f'{node.get_name()} declares no {", ".join(unknown)} (ignored)')
+    return out
 
 
 def _prepare_record(path):
@@ -306,6 +339,7 @@ def run(opts):
 
     from kobuki_mrac.tools.results import clip_window, write_results
     from kobuki_mrac.nodes.chain import build_chain, make_executor, run_chain
+    from kobuki_mrac.nodes.parameters import PARAMETER_ERRORS
 
     sc = _check_args(opts)
     if opts.record is not None:
@@ -319,8 +353,14 @@ def run(opts):
     # our own SIGINT/SIGTERM handling: a flag polled between spins, so that Ctrl-C never lands
     # inside a callback and the compensator can still publish its zero command on a live
     # context
-    rclpy.init(args=_ros_args(opts), context=context,
-               signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=_ros_args(opts), context=context,
+                   signal_handler_options=SignalHandlerOptions.NO)
+    except RuntimeError as exc:  # rcl's RCLError: a --remap rule it cannot parse
+        if not opts.remap:
+            raise
+        raise UserError('ROS refused the --remap rules: '
+                        + str(exc).splitlines()[0].split('. Error:')[0]) from None
     stop = []
     old = {sig: signal.signal(sig, lambda *_: stop.append(True))
            for sig in (signal.SIGINT, signal.SIGTERM)}
@@ -330,9 +370,16 @@ def run(opts):
     interrupted = False
     trace = None
     try:
-        chain = build_chain(sc, opts.controller, opts.kinematic_controller, opts.seed,
-                            lockstep=opts.lockstep, context=context,
-                            parameters=parameters(opts, sc), fake=not opts.no_fake)
+        try:
+            chain = build_chain(sc, opts.controller, opts.kinematic_controller, opts.seed,
+                                lockstep=opts.lockstep, context=context,
+                                parameters=parameters(opts, sc), fake=not opts.no_fake)
+        except PARAMETER_ERRORS as exc:
+            if opts.params_file is None:
+                raise  # the tool's own parameters: a bug
+            raise UserError(f'{opts.params_file}: {exc}') from None
+        for line in undeclared_lines(opts.file_data, chain.nodes):
+            print(f'warning: {opts.params_file}: {line}', file=sys.stderr)
         chain.meta['fake_base'] = not opts.no_fake
         if opts.record:
             from kobuki_mrac.bag.writer import BagRecorder
@@ -384,7 +431,8 @@ def run(opts):
             signal.signal(sig, handler)
     metrics = None
     if opts.out and len(trace) >= 2:
-        metrics = write_results(trace, sc, opts.out, not opts.no_plots, opts.overwrite)
+        metrics = write_results(trace, sc, opts.out, not opts.no_plots, opts.overwrite,
+                                inputs=(opts.params_file, opts.record))
     elif len(trace) >= 2:
         from kobuki_mrac.core.metrics import tracking_metrics
         metrics = tracking_metrics(trace, clip_window(sc.window, trace['t'][-1]))

@@ -43,11 +43,11 @@ twin's free run on the held-out rest (``--hold-out``, default the last 30 %), an
 - ``bag/``: the recording; ``path.png``, ``held_out.png``: the path in the square, the twin's
   free run against the measurement on the held-out part.
 
-Progress goes to the terminal while it drives. Ctrl-C, odometry older than ``--odom-timeout``
-(wall clock; 2 s against the lockstep fake) or leaving the square sends a zero command at once
-and writes nothing (exit 130 for Ctrl-C, else 2 with the reason). A run that does not excite
-both channels, or whose twin does not predict the held-out part (R^2 < 0.9), is refused with
-the reason (exit 2, nothing written).
+Progress goes to the terminal while it drives. Ctrl-C or SIGTERM, odometry older than
+``--odom-timeout`` (wall clock; 2 s against the lockstep fake) or leaving the square sends a
+zero command at once and writes nothing (exit 130 for Ctrl-C, 143 for SIGTERM, else 2 with the
+reason). A run that does not excite both channels, or whose twin does not predict the held-out
+part (R^2 < 0.9), is refused with the reason (exit 2, nothing written).
 
 ``--fake lockstep`` or ``--fake realtime`` runs against an in-process ``fake_kobuki`` instead of
 a robot (``--fake-params FILE``: its parameters, e.g. a twin from an earlier calibration): the
@@ -57,6 +57,7 @@ round trip of the tests.
 import json
 import math
 import os
+import signal
 import sys
 import time
 
@@ -66,7 +67,8 @@ from kobuki_mrac.app import topics
 from kobuki_mrac.app.calibration import creep_refusal, r2, refusal, twin_free_run
 from kobuki_mrac.app.excitation import ExcitationPlanner, ExcitationPolicy, Geofence
 from kobuki_mrac.core.wheel_integral import fit_wheel_integral
-from kobuki_mrac.tools.common import output_dir, tool_main, ToolParser, UserError, write_json
+from kobuki_mrac.tools.common import (interrupt_status, output_dir, seed_arg, Terminated,
+                                      tool_main, ToolParser, UserError, write_json)
 
 __all__ = ['main', 'build_parser', 'run', 'identify_run', 'CalibrationResult', 'PACKET']
 
@@ -280,13 +282,24 @@ def _fake_node(mode, params_file, context):
     from rclpy.parameter import Parameter
 
     from kobuki_mrac.nodes.fake_kobuki import FakeKobuki
+    from kobuki_mrac.nodes.parameters import PARAMETER_ERRORS, undeclared
     overrides = {}
     if params_file:
         overrides = _fake_params(params_file)
     overrides.update({'lockstep': mode == 'lockstep', 'lockstep_autostart': False,
                       'use_sim_time': False})
-    return FakeKobuki(context=context,
-                      parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
+    try:
+        node = FakeKobuki(context=context, parameter_overrides=[
+            Parameter(k, value=v) for k, v in overrides.items()])
+    except PARAMETER_ERRORS as exc:
+        if not params_file:
+            raise  # the tool's own overrides: a bug
+        raise UserError(f'--fake-params {params_file}: {exc}') from None
+    unknown = undeclared(node, overrides)
+    if unknown:
+        print(f'warning: --fake-params {params_file}: fake_kobuki declares no '
+              f'{", ".join(unknown)} (ignored)', file=sys.stderr)
+    return node
 
 
 def _fake_params(path):
@@ -294,13 +307,19 @@ def _fake_params(path):
     try:
         with open(path) as f:
             data = yaml.safe_load(f)
-    except (OSError, yaml.YAMLError) as exc:
-        raise UserError(f'cannot read --fake-params {path}: {exc}') from None
+    except OSError as exc:
+        raise UserError(f'cannot read --fake-params {path}: {exc.strerror}') from None
+    except yaml.YAMLError as exc:
+        raise UserError(f'--fake-params {path} is not valid YAML: '
+                        f'{str(exc).splitlines()[0]}') from None
     try:
         p = dict(data['fake_kobuki']['ros__parameters'])
     except (TypeError, KeyError):
         raise UserError(f'--fake-params {path} has no fake_kobuki.ros__parameters') from None
-    return {k: ([float(x) for x in v] if k == 'theta' else v) for k, v in p.items()}
+    try:
+        return {k: ([float(x) for x in v] if k == 'theta' else v) for k, v in p.items()}
+    except (TypeError, ValueError):
+        raise UserError(f'--fake-params {path}: theta must be a list of numbers') from None
 
 
 def _drive(opts, policy, bag_path, progress, observe=None):
@@ -340,9 +359,16 @@ def _drive(opts, policy, bag_path, progress, observe=None):
                     if time.monotonic() - t_start > _FIRST_ODOM_TIMEOUT:
                         raise RuntimeError('in-process fake_kobuki not connected')
                 fake.start()
+            # Ctrl-C and SIGTERM set a flag polled between spins (never raised inside a
+            # callback): the zero command goes out on a live context, then the interrupt
+            stop = []
+            old = {sig: signal.signal(sig, lambda signum, frame: stop.append(signum))
+                   for sig in (signal.SIGINT, signal.SIGTERM)}
             try:
                 while driver.state not in ('done', 'aborted'):
                     ex.spin_once(timeout_sec=0.05)
+                    if stop:
+                        raise Terminated() if stop[0] == signal.SIGTERM else KeyboardInterrupt()
                     if driver.state == 'waiting' and \
                             time.monotonic() - t_start > _FIRST_ODOM_TIMEOUT:
                         raise UserError(f'no odometry on {opts.odom_topic} within '
@@ -350,6 +376,9 @@ def _drive(opts, policy, bag_path, progress, observe=None):
             except KeyboardInterrupt:
                 driver.stop('interrupted')
                 raise
+            finally:
+                for sig, handler in old.items():
+                    signal.signal(sig, handler)
             if driver.state == 'aborted':
                 raise UserError(f'{driver.reason}: zero command sent, base stopped, nothing '
                                 f'written')
@@ -431,7 +460,11 @@ def run(opts, progress=None, observe=None):
         raise UserError(str(exc)) from None
     if not 0.1 <= opts.hold_out <= 0.5:
         raise UserError(f'--hold-out must be in [0.1, 0.5], got {opts.hold_out}')
-    with output_dir(opts.out, opts.overwrite) as tmp:
+    if opts.fake_params is not None:
+        if not opts.fake:
+            raise UserError("--fake-params needs --fake (it sets the fake base's parameters)")
+        _fake_params(opts.fake_params)   # readable, before anything runs
+    with output_dir(opts.out, opts.overwrite, inputs=(opts.fake_params,)) as tmp:
         bag = os.path.join(tmp, 'bag')
         samples = _drive(opts, policy, bag, progress, observe)
         progress(f'calibrate: recorded {len(samples)} samples; identifying')
@@ -522,7 +555,7 @@ def build_parser():
     p.add_argument('--accel', type=float, default=0.4, help='acceleration [m/s^2] (0.4)')
     p.add_argument('--alpha', type=float, default=2.0, help='angular acceleration (2.0)')
     p.add_argument('--margin', type=float, default=0.1, help='planning margin [m] (0.1)')
-    p.add_argument('--seed', type=int, default=0, help='seed of the excitation (0)')
+    p.add_argument('--seed', type=seed_arg, default=0, help='seed of the excitation (0)')
     p.add_argument('--hold-out', type=float, default=0.3,
                    help='fraction of the run held out for the fit check (0.3)')
     p.add_argument('--odom-timeout', type=float, default=0.3,
@@ -550,7 +583,8 @@ def main(args):
     Returns
     -------
     int
-        0 done, 2 a mistake or a refused/aborted run (one line, nothing written), 130 Ctrl-C.
+        0 done, 2 a mistake or a refused/aborted run (one line, nothing written), 130 Ctrl-C,
+        143 SIGTERM.
 
     """
     def go(opts):
@@ -559,6 +593,6 @@ def main(args):
         run(opts)
     try:
         return tool_main(args, build_parser, go)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:   # Ctrl-C, or SIGTERM (tools.common.Terminated)
         print('kobuki_mrac: interrupted: zero command sent, nothing written', file=sys.stderr)
-        return 130
+        return interrupt_status(exc)

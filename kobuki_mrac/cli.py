@@ -34,8 +34,13 @@ import os
 import sys
 import tempfile
 
+from kobuki_mrac.core.files import publish_mode
+from kobuki_mrac.tools.common import check_output
 from kobuki_mrac.tools.common import default_run_dir
+from kobuki_mrac.tools.common import interrupt_status
 from kobuki_mrac.tools.common import output_dir
+from kobuki_mrac.tools.common import seed_arg
+from kobuki_mrac.tools.common import terminate_as_interrupt
 from kobuki_mrac.tools.common import user_checked
 from kobuki_mrac.tools.common import user_scenario
 from kobuki_mrac.tools.common import UserError
@@ -92,6 +97,7 @@ def run_sim(scenario_name, config, out, plots=True, overwrite=False):
     """
     from kobuki_mrac.app.simulation import simulate_supervised
     sc = user_scenario(scenario_name)
+    check_output(out, overwrite)   # before the run, not after it
     trace = simulate_supervised(sc, config)
     return write_results(trace, sc, out, plots, overwrite)
 
@@ -139,6 +145,7 @@ def _cmd_table(args):
         fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(args.out)))
         with os.fdopen(fd, 'w') as f:
             f.write(md)
+        publish_mode(tmp)
         os.replace(tmp, args.out)
         write_json(os.path.splitext(args.out)[0] + '.json', rows)
     if args.readme:
@@ -162,6 +169,7 @@ def _replace_block(path, name, text):
     fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(path)))
     with os.fdopen(fd, 'w') as f:
         f.write(head + start + '\n' + text + end + tail)
+    os.chmod(tmp, os.stat(path).st_mode & 0o7777)   # the file keeps its mode
     os.replace(tmp, path)
 
 
@@ -205,13 +213,13 @@ def _add_sim_args(p):
     p.add_argument('--kinematic-controller', choices=KINEMATIC_CONTROLLERS, default='tangent',
                    help='kinematic law: tangent (the paper, default) or dfl')
     p.add_argument('--duration', type=float, default=None, help='override the duration [s]')
-    p.add_argument('--seed', type=int, default=0, help='noise seed (default 0)')
+    p.add_argument('--seed', type=seed_arg, default=0, help='noise seed (default 0)')
 
 
 def _add_paper_args(p):
     # demo runs the paper reproduction where the node chain cannot run: the same options
     p.add_argument('--out', default=None)
-    p.add_argument('--seed', type=int, default=0)
+    p.add_argument('--seed', type=seed_arg, default=0)
     p.add_argument('--overwrite', action='store_true')
 
 
@@ -250,7 +258,7 @@ def build_parser():
 
     p = sub.add_parser('table', help="regenerate the README's results table")
     p.add_argument('--out', default=None, help='Markdown file (a .json beside it)')
-    p.add_argument('--seed', type=int, default=0, help='noise seed (default 0)')
+    p.add_argument('--seed', type=seed_arg, default=0, help='noise seed (default 0)')
     p.add_argument('--readme', default=None,
                    help='also replace the results-table block of this Markdown file')
     p.set_defaults(func=_cmd_table)
@@ -289,14 +297,15 @@ def main(argv=None):
                                   command=argv[0])
     else:
         args = parser.parse_args(argv)
+    terminate_as_interrupt()   # SIGTERM unwinds as Ctrl-C does: no half-written output
     try:
         return args.func(args)
     except UserError as exc:  # anything else is a bug: its traceback is kept
         print(f'kobuki_mrac: error: {exc}', file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         print('kobuki_mrac: interrupted', file=sys.stderr)
-        return 130
+        return interrupt_status(exc)
 
 
 if __name__ == '__main__':

@@ -126,6 +126,51 @@ def test_bad_params_file_is_a_one_line_error(tmp_path, capsys):
     assert main(['bringup', '--scenario', 'nope']) == 2
 
 
+@pytest.mark.parametrize('node, line, expect', [
+    ('mrac_compensator', 'mrac.a_m: [-5.0, 10.0]', 'mrac.a_m: every value must be in'),
+    ('mrac_compensator', 'mode: bogus', "mode = 'bogus' is not one of"),
+    ('mrac_compensator', 'input_timeout: "abc"', "expecting type 'DOUBLE'"),
+    ('fake_kobuki', 'theta: [-1.0, 0.25, 0.0, 1.0, 0.0, 1.0]', 'theta1 must be > 0'),
+    ('trajectory_generator', 'trajectory: spiral', "unknown trajectory type 'spiral'"),
+    ('fake_kobuki', 'seed: -3', 'seed'),
+])
+def test_a_value_the_nodes_refuse_is_a_one_line_error(tmp_path, capsys, node, line, expect):
+    """A params file's value that a node refuses: one line naming the file, exit 2, no output."""
+    from kobuki_mrac.cli import main
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text(f'{node}:\n  ros__parameters:\n    {line}\n')
+    out = tmp_path / 'out'
+    assert main(['bringup', '--lockstep', '--duration', '1', '--params-file', str(bad),
+                 '--out', str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f'kobuki_mrac: error: {bad}: ') and \
+        expect in err[0], err
+    assert not out.exists() and sorted(os.listdir(tmp_path)) == ['bad.yaml']
+
+
+@pytest.mark.parametrize('rule', ['cmd_vel:=bad name', 'odom:='])
+def test_a_remap_rule_ros_refuses_is_a_one_line_error(tmp_path, capsys, rule):
+    from kobuki_mrac.cli import main
+    out = tmp_path / 'out'
+    assert main(['bringup', '--lockstep', '--duration', '1', '--remap', rule, '--out',
+                 str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and 'ROS refused the --remap rules' in err[0] and rule in err[0], err
+    assert not out.exists()
+
+
+def test_a_key_no_node_declares_is_named(tmp_path, capfd):
+    """A parameter the node does not declare is named (rclpy ignores it: a typo would hide)."""
+    from kobuki_mrac.cli import main
+    f = tmp_path / 'typo.yaml'
+    f.write_text('mrac_compensator:\n  ros__parameters:\n    mrac.gama: [1.0]\n'
+                 '    mrac.gamma: [5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0]\n')
+    assert main(['bringup', '--lockstep', '--duration', '0.5', '--no-plots', '--params-file',
+                 str(f), '--out', str(tmp_path / 'out')]) == 0
+    err = [ln for ln in capfd.readouterr().err.splitlines() if ln.startswith('warning')]
+    assert err == [f'warning: {f}: mrac_compensator declares no mrac.gama (ignored)'], err
+
+
 def test_ctrl_c_stops_cleanly_and_keeps_the_outputs(tmp_path):
     """SIGINT during a real-time run: exit 0, the summary says so, trace written, no traceback."""
     import signal

@@ -33,7 +33,7 @@ TRUTH = (0.5, 0.4, -0.01, 1.1, 0.02, 0.9)
 
 def _fake_params(tmp_path, name='fake.yaml', seed=3, **extra):
     lines = ['fake_kobuki:', '  ros__parameters:', '    plant: theta', f'    theta: {list(TRUTH)}',
-             '    effects: kobuki', '    command_delay: 1', f'    seed: {seed}']
+             '    command_delay: 1', f'    seed: {seed}']
     lines += [f'    {k}: {json.dumps(v)}' for k, v in extra.items()]
     path = tmp_path / name
     path.write_text('\n'.join(lines) + '\n')
@@ -114,8 +114,7 @@ def test_calibrate_identifies_the_wheel_loops_creep(tmp_path):
     from kobuki_mrac.core.velocity_profiles import dropin_integral
     from kobuki_mrac.core.wheel_integral import WheelIntegral
     path = tmp_path / 'wheels.yaml'
-    path.write_text('fake_kobuki:\n  ros__parameters:\n    plant: wheels\n'
-                    '    effects: kobuki\n    seed: 3\n')
+    path.write_text('fake_kobuki:\n  ros__parameters:\n    plant: wheels\n    seed: 3\n')
     from kobuki_mrac.calibrate import run
     run(_opts('--square', '1.0', '--out', str(tmp_path / 'w'), '--fake', 'lockstep',
               '--fake-params', str(path), '--duration', '60'), progress=lambda line: None)
@@ -215,7 +214,28 @@ def test_calibrate_ctrl_c_stops_at_once_and_writes_nothing(tmp_path):
     assert [p for p in os.listdir(tmp_path) if p.startswith('.int')] == []
 
 
+def test_calibrate_sigterm_stops_at_once_and_writes_nothing(tmp_path):
+    """SIGTERM (a service manager, ``timeout``): as Ctrl-C, zero command, nothing written."""
+    import signal
+
+    from kobuki_mrac.tools.common import Terminated
+    seen = []
+
+    def terminate(line):
+        if line.startswith('calibrate:   5.0'):
+            os.kill(os.getpid(), signal.SIGTERM)  # inside a callback: only a flag is set there
+    before = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(Terminated):
+        _calibrate(tmp_path, 'term', '--duration', '20', progress=terminate,
+                   observe=_zero_check(seen))
+    assert signal.getsignal(signal.SIGTERM) is before  # the tool's handler is gone again
+    assert seen == [(0.0, 0.0)]  # the last command the base got is zero
+    assert not (tmp_path / 'term').exists()
+    assert [p for p in os.listdir(tmp_path) if p.startswith('.term')] == []
+
+
 @pytest.mark.parametrize('argv, msg', [
+    (['--fake-params', 'nowhere.yaml', '--square', '1', '--out', 'x'], '--fake-params needs'),
     (['--out', 'x'], 'required: --square'),
     (['--square', '0.1', '--out', 'x'], 'side must be in'),
     (['--square', '1', '--out', 'x', '--v-max', '0.8'], "below the Kobuki's 0.7"),

@@ -44,6 +44,7 @@ INPUTS = {
     'empty.yaml': '',
     'full/keep': 'something already there\n',
     'badbag/metadata.yaml': 'rosbag2_bagfile_information: [unclosed\n',
+    'twindir/good.yaml': GOOD_TWIN,
 }
 
 
@@ -70,6 +71,24 @@ CASES = {
     'sim-out-unwritable': (['sim', '--scenario', 'kobuki-eight', '--duration', '1',
                             '--no-plots', '--out', 'UNWRITABLE/kobuki_mrac_out'],
                            'kobuki_mrac_out', CLI_FIX),
+    # --overwrite of the current folder, of one that holds it, or of the input: refused before
+    # anything is deleted (an empty --out was the current folder: everything in it was lost)
+    'sim-out-empty-overwrite': (['sim', '--scenario', 'kobuki-eight', '--duration', '1',
+                                 '--no-plots', '--out', '', '--overwrite'], 'empty path'),
+    'sim-out-cwd-overwrite': (['sim', '--scenario', 'kobuki-eight', '--duration', '1',
+                               '--no-plots', '--out', '.', '--overwrite'], 'current folder'),
+    'sim-out-parent-overwrite': (['sim', '--scenario', 'kobuki-eight', '--duration', '1',
+                                  '--no-plots', '--out', '..', '--overwrite'],
+                                 'current folder'),
+    'sim-negative-seed': (['sim', '--scenario', 'kobuki-eight', '--duration', '1', '--seed',
+                           '-1', '--out', 'out'], '--seed'),
+    'tune-out-is-the-bag': (['tune', 'badbag', '--out', 'badbag', '--overwrite'],
+                            'holds'),
+    'replay-out-is-the-bag': (['replay', 'badbag', '--out', 'badbag', '--overwrite'],
+                              'holds'),
+    'tune-gains-out-holds-the-twin': (['tune-gains', '--twin', 'twindir/good.yaml',
+                                       '--scenario', 'kobuki-eight', '--budget', '1', '--out',
+                                       'twindir', '--overwrite'], 'holds'),
     'sim-bad-duration': (['sim', '--scenario', 'kobuki-eight', '--duration', '-1', '--out',
                           'out'], 'duration'),
     'sim-wrong-type': (['sim', '--scenario', 'kobuki-eight', '--duration', 'abc', '--out',

@@ -118,3 +118,36 @@ def test_demo_without_a_recorded_bag(tmp_path, monkeypatch, capsys, interrupted,
     text = capsys.readouterr().out
     assert 'nothing was recorded' in text and text.strip().splitlines()[-1] == str(out)
     assert not (out / 'bag').exists()
+
+
+def test_output_gets_the_modes_of_the_umask(tmp_path, monkeypatch):
+    """The output folder and its files as ``mkdir``/``open`` make them (mkdtemp's 0700 before)."""
+    import os
+    import stat
+    monkeypatch.chdir(tmp_path)
+    old = os.umask(0o027)
+    try:
+        assert cli.main(['sim', '--scenario', 'kobuki-eight', '--duration', '1', '--no-plots',
+                         '--out', 'run']) == 0
+    finally:
+        os.umask(old)
+    modes = {p: stat.S_IMODE(os.stat(tmp_path / 'run' / p).st_mode)
+             for p in ('', 'trace.csv', 'metrics.json')}
+    assert modes == {'': 0o750, 'trace.csv': 0o640, 'metrics.json': 0o640}, modes
+
+
+@pytest.mark.parametrize('argv', [['--out', '.', '--overwrite'], ['--out', ''],
+                                  ['--out', 'OUTSIDE/..', '--overwrite']])
+def test_the_current_folder_is_never_replaced(tmp_path, monkeypatch, capsys, argv):
+    """An empty ``--out`` was the current folder: ``--overwrite`` deleted everything in it."""
+    import os
+    work = tmp_path / 'work'
+    work.mkdir()
+    (work / 'precious.txt').write_text('keep me\n')
+    monkeypatch.chdir(work)
+    argv = [a.replace('OUTSIDE', str(work / 'sub')) for a in argv]
+    assert cli.main(['sim', '--scenario', 'kobuki-eight', '--duration', '1', '--no-plots']
+                    + argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and ('current folder' in err[0] or 'empty path' in err[0]), err
+    assert sorted(os.listdir(work)) == ['precious.txt']

@@ -275,7 +275,7 @@ def _run(opts):
         theta0 = Theta.from_array(opts.theta0) if opts.theta0 else None
     except ValueError as exc:
         raise UserError(f'bad --theta0: {exc}') from None
-    with output_dir(opts.out, opts.overwrite) as tmp:
+    with output_dir(opts.out, opts.overwrite, inputs=(opts.bag,)) as tmp:
         res = replay(opts.bag, opts.mode, theta0, ref_topic=opts.ref_topic,
                      cmd_topic=opts.cmd_topic, odom_topic=opts.odom_topic)
         header = ','.join(res['columns'])

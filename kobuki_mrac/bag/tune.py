@@ -210,7 +210,7 @@ def run(opts, progress):
         The report.
 
     """
-    with output_dir(opts.out, opts.overwrite) as tmp:
+    with output_dir(opts.out, opts.overwrite, inputs=(opts.bag,)) as tmp:
         progress.stage('reading the bag')
         series = read_series(opts.bag, cmd_topic=opts.cmd_topic, odom_topic=opts.odom_topic,
                              start=opts.start, end=opts.end, progress=progress)

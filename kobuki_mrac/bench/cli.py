@@ -42,10 +42,13 @@ from kobuki_mrac.bench.speed import run_speed
 from kobuki_mrac.bench.targets import evaluate_targets
 from kobuki_mrac.bench.tracking import run_tracking, tracking_scenarios
 from kobuki_mrac.bench.velocity import run_velocity
-from kobuki_mrac.tools.common import (default_run_dir, output_dir, tool_main, ToolParser,
-                                      user_scenario, UserError)
+from kobuki_mrac.tools.common import (default_run_dir, output_dir, seed_arg, tool_main,
+                                      ToolParser, user_scenario, UserError)
 
 __all__ = ['SECTIONS', 'build_parser', 'run_bench', 'main']
+
+#: the largest ROS_DOMAIN_ID (Fast DDS's port mapping ends there; ROS 2's "About Domain ID")
+DOMAIN_ID_MAX = 232
 
 SECTIONS = ('tracking', 'robustness', 'montecarlo', 'identification', 'velocity', 'creep',
             'compute', 'latency', 'speed', 'memory')
@@ -68,19 +71,30 @@ def build_parser():
                    help='small CI-sized run (2 scenarios, 10 Monte-Carlo runs, short ROS runs)')
     p.add_argument('--sections', default=','.join(SECTIONS),
                    help=f'comma-separated subset of {",".join(SECTIONS)}')
-    p.add_argument('--scenarios', default=None, help='comma-separated tracking scenarios')
-    p.add_argument('--mc-runs', type=int, default=None, help='Monte-Carlo runs per controller')
-    p.add_argument('--mc-workers', type=int, default=None, help='Monte-Carlo processes')
+    p.add_argument('--scenarios', default=None,
+                   help='comma-separated tracking scenarios (default: every kobuki-* and '
+                   'fault-* scenario and paper-circle; --quick: kobuki-eight, kobuki-payload)')
+    p.add_argument('--mc-runs', type=int, default=None,
+                   help='Monte-Carlo runs per controller, >= 1 (default 100; --quick 10)')
+    p.add_argument('--mc-workers', type=int, default=None,
+                   help='Monte-Carlo worker processes, >= 1; 1 runs them in this process '
+                   '(default: 2, or the CPU count if smaller)')
     p.add_argument('--mc-duration', type=float, default=None,
-                   help='override the Monte-Carlo scenario duration [s]')
-    p.add_argument('--compute-steps', type=int, default=None, help='timed control steps')
-    p.add_argument('--latency-seconds', type=float, default=None, help='measured seconds')
+                   help='override the Monte-Carlo scenario duration [s] (default: that of '
+                   'the scenario)')
+    p.add_argument('--compute-steps', type=int, default=None,
+                   help='timed control steps, >= 1 (default 20000; --quick 2000)')
+    p.add_argument('--latency-seconds', type=float, default=None,
+                   help='measured seconds of the latency run (default 30; --quick 4)')
     p.add_argument('--lockstep-seconds', type=float, default=None,
-                   help='simulated seconds of the lockstep run')
+                   help='simulated seconds of the lockstep run (default 60; --quick 5)')
     p.add_argument('--memory-seconds', type=float, default=None,
-                   help='simulated seconds of lockstep before the second memory reading')
-    p.add_argument('--domain-id', type=int, default=None, help='ROS_DOMAIN_ID of the ROS parts')
-    p.add_argument('--seed', type=int, default=0, help='seed (noise and Monte-Carlo draws)')
+                   help='simulated seconds of lockstep before the second memory reading '
+                   '(default 600; --quick 20)')
+    p.add_argument('--domain-id', type=int, default=None,
+                   help=f'ROS_DOMAIN_ID of the ROS parts, 0..{DOMAIN_ID_MAX} (default: '
+                   '$KOBUKI_MRAC_BENCH_DOMAIN_ID, else 1..101 from the process id)')
+    p.add_argument('--seed', type=seed_arg, default=0, help='seed (noise and Monte-Carlo draws)')
     p.add_argument('--no-plots', action='store_true', help='skip the PNG figures')
     return p
 
@@ -137,11 +151,20 @@ def run_bench(a, log=print):
     unknown = set(sections) - set(SECTIONS)
     if unknown:
         raise UserError(f'unknown sections {sorted(unknown)}; known: {", ".join(SECTIONS)}')
+    if not sections:
+        raise UserError(f'--sections names none; known: {", ".join(SECTIONS)}')
     for flag, value in (('--mc-duration', a.mc_duration),
                         ('--latency-seconds', a.latency_seconds),
-                        ('--lockstep-seconds', a.lockstep_seconds)):
+                        ('--lockstep-seconds', a.lockstep_seconds),
+                        ('--memory-seconds', a.memory_seconds)):
         if value is not None and not (math.isfinite(value) and value > 0):
             raise UserError(f'{flag} must be > 0, got {value}')
+    for flag, value in (('--mc-runs', a.mc_runs), ('--mc-workers', a.mc_workers),
+                        ('--compute-steps', a.compute_steps)):
+        if value is not None and value < 1:
+            raise UserError(f'{flag} must be >= 1, got {value}')
+    if a.domain_id is not None and not 0 <= a.domain_id <= DOMAIN_ID_MAX:
+        raise UserError(f'--domain-id must be in 0..{DOMAIN_ID_MAX}, got {a.domain_id}')
     q = a.quick
     res = {'machine': machine_info(), 'quick': bool(q), 'sections': sections}
     t_start = time.perf_counter()
@@ -155,8 +178,6 @@ def run_bench(a, log=print):
         res['robustness'] = run_robustness(a.seed, log, duration=20.0 if q else None)
     if 'montecarlo' in sections:
         runs = a.mc_runs if a.mc_runs is not None else (10 if q else 100)
-        if runs < 1:
-            raise UserError('--mc-runs must be >= 1')
         res['montecarlo_wheels'] = run_montecarlo(runs, a.seed, a.mc_workers,
                                                   duration=a.mc_duration, log=log,
                                                   kind='wheels')

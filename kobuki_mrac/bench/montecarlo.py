@@ -24,6 +24,7 @@ import dataclasses
 import math
 import multiprocessing
 import os
+import signal
 import time
 
 import numpy as np
@@ -121,6 +122,16 @@ def _mc_one(job):
     return (float(rms) if math.isfinite(rms) else math.inf), None
 
 
+def _worker_init():
+    """
+    Let a worker die quietly on SIGTERM (``Pool.terminate`` sends it at the end of every run).
+
+    A forked worker inherits the command line's handler, which raises
+    :class:`kobuki_mrac.tools.common.Terminated` (each worker would print its traceback).
+    """
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def run_montecarlo(runs=100, seed=0, workers=None, controllers=MC_CONTROLLERS, duration=None,
                    log=None, kind='wheels'):
     """
@@ -169,7 +180,7 @@ def run_montecarlo(runs=100, seed=0, workers=None, controllers=MC_CONTROLLERS, d
     t0 = time.perf_counter()
     if workers > 1 and len(jobs) > 1:
         method = 'fork' if 'fork' in multiprocessing.get_all_start_methods() else 'spawn'
-        with multiprocessing.get_context(method).Pool(workers) as pool:
+        with multiprocessing.get_context(method).Pool(workers, _worker_init) as pool:
             # one job at a time: a run takes about 0.3 s, so the dispatch is negligible,
             # and no worker waits at the end while the other finishes a chunk
             res = pool.map(_mc_one, jobs, chunksize=1)

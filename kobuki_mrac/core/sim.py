@@ -32,6 +32,7 @@ import numpy as np
 
 from kobuki_mrac.core.base import BaseEffects, KobukiBase
 from kobuki_mrac.core.dfl import DflController
+from kobuki_mrac.core.files import publish_mode
 from kobuki_mrac.core.kinematic import KinematicController
 from kobuki_mrac.core.loop import ControlStep
 from kobuki_mrac.core.martins import MartinsCompensator
@@ -111,6 +112,7 @@ class Trace:
                 wr.writerow(self.columns)
                 for row in self.data:
                     wr.writerow([repr(float(v)) for v in row])
+            publish_mode(tmp)
             os.replace(tmp, path)
         except BaseException:
             os.unlink(tmp)

@@ -38,10 +38,18 @@ from typing import NamedTuple
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
+from rclpy.exceptions import (InvalidParameterException, InvalidParameterTypeException,
+                              InvalidParameterValueException)
 
 from kobuki_mrac.core.fields import field_doc
 
-__all__ = ['Spec', 'ParameterSet', 'dataclass_specs']
+__all__ = ['Spec', 'ParameterSet', 'dataclass_specs', 'PARAMETER_ERRORS', 'undeclared']
+
+#: what building a node raises on a parameter value it refuses (a params file's, an override's):
+#: ValueError from :meth:`ParameterSet.activate` and the builders of :mod:`.params`, rclpy's own
+#: on a type or a descriptor's range
+PARAMETER_ERRORS = (ValueError, InvalidParameterException, InvalidParameterTypeException,
+                    InvalidParameterValueException)
 
 
 class Spec(NamedTuple):
@@ -261,3 +269,23 @@ def dataclass_specs(prefix, instance, read_only=False, values=None):
         specs.append(Spec(f'{prefix}.{f.name}', val, doc.description, read_only=ro,
                           lo=doc.lo, hi=doc.hi, choices=doc.choices))
     return specs
+
+
+def undeclared(node, names):
+    """
+    Return the names a node does not declare (rclpy ignores an override of such a name).
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        A node after its construction.
+    names : iterable of str
+        Parameter names given to it (a params file's, overrides).
+
+    Returns
+    -------
+    list of str
+        Sorted; a typo such as ``mrac.gama`` would otherwise go unnoticed.
+
+    """
+    return sorted(n for n in names if not node.has_parameter(n))

@@ -399,8 +399,9 @@ def fake_specs():
     Returns
     -------
     list of Spec
-        Plant, effects (defaults: the ideal base of the core with kobuki_node's 0.6 s timeout),
-        plant change, disturbances, noise seed, start, limits, lockstep and frames.
+        Plant, effects (defaults: every Kobuki effect, ``BaseEffects.kobuki()``, without the
+        acceleration limiter), plant change, disturbances, noise seed, start, limits, lockstep
+        and frames.
 
     """
     theta = [float(x) for x in theta_set(_DEFAULT_THETA).as_array()]

@@ -34,13 +34,39 @@ import tempfile
 from kobuki_mrac.bag.errors import BagError
 from kobuki_mrac.bag.errors import os_error_line
 from kobuki_mrac.bag.errors import out_argument
+from kobuki_mrac.core.files import publish_mode
 
-__all__ = ['UserError', 'user_checked', 'user_scenario', 'ToolParser', 'tool_main',
-           'output_dir', 'write_json', 'default_run_dir']
+__all__ = ['UserError', 'Terminated', 'terminate_as_interrupt', 'interrupt_status',
+           'user_checked', 'user_scenario', 'ToolParser', 'tool_main', 'check_output',
+           'output_dir', 'seed_arg', 'SEED_MAX', 'write_json', 'default_run_dir']
 
 
 class UserError(Exception):
     """A mistake of the user's: reported in one line, exit code 2."""
+
+
+class Terminated(KeyboardInterrupt):
+    """
+    SIGTERM, raised where the process is (:func:`terminate_as_interrupt`).
+
+    A ``KeyboardInterrupt``, so a tool unwinds as on Ctrl-C: a driving tool sends its zero
+    command, :func:`output_dir` removes its temporary folder; the exit code is 143.
+    """
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated()
+
+
+def terminate_as_interrupt():
+    """Make SIGTERM raise :class:`Terminated` in the main thread (the command line's main)."""
+    import signal
+    signal.signal(signal.SIGTERM, _raise_terminated)
+
+
+def interrupt_status(exc):
+    """Return the exit code of an interrupt: 143 for :class:`Terminated`, else 130."""
+    return 143 if isinstance(exc, Terminated) else 130
 
 
 def user_checked(check, *args, **kwargs):
@@ -93,12 +119,47 @@ def user_scenario(name):
     return user_checked(get_scenario, name)
 
 
+#: the largest seed a node takes (its ``seed`` parameter is an int32)
+SEED_MAX = 2 ** 31 - 1
+
+
+def seed_arg(text):
+    """
+    Parse a ``--seed``: an integer in 0 .. :data:`SEED_MAX` (an argparse ``type``).
+
+    Parameters
+    ----------
+    text : str
+        The argument.
+
+    Returns
+    -------
+    int
+        The seed.
+
+    Raises
+    ------
+    ValueError
+        Not an integer in range (argparse reports it in one line).
+
+    """
+    val = int(text)
+    if not 0 <= val <= SEED_MAX:
+        raise ValueError
+    return val
+
+
+seed_arg.__name__ = f'seed (an integer in 0..{SEED_MAX})'
+
+
 class ToolParser(argparse.ArgumentParser):
     """The parser of a subcommand module: a mistake becomes a :class:`UserError` (one line)."""
 
     def error(self, message):
-        """Raise the mistake instead of printing the usage and exiting."""
-        raise UserError(f'{self.prog}: {message}')
+        """Raise the mistake (``tune: argument --delay: ...``) instead of printing the usage."""
+        name = self.prog[len('kobuki_mrac '):] if self.prog.startswith('kobuki_mrac ') \
+            else self.prog
+        raise UserError(f'{name}: {message}')
 
 
 def tool_main(args, build_parser, run, user_os_errors=True):
@@ -143,29 +204,80 @@ def tool_main(args, build_parser, run, user_os_errors=True):
     return 0
 
 
+def _holds(folder, path):
+    """Tell whether ``path`` is ``folder`` or lies inside it (symbolic links resolved)."""
+    folder, path = os.path.realpath(folder), os.path.realpath(path)
+    return os.path.commonpath([folder, path]) == folder
+
+
+def check_output(path, overwrite=False, inputs=()):
+    """
+    Check an output folder before anything runs (what :func:`output_dir` checks first).
+
+    Parameters
+    ----------
+    path : str
+        Target folder (see :func:`output_dir`).
+    overwrite : bool
+        Replace an existing non-empty folder.
+    inputs : sequence of str
+        The paths the tool reads or writes besides (a bag, a params file).
+
+    Returns
+    -------
+    str
+        The absolute path.
+
+    Raises
+    ------
+    UserError
+        An empty path; a file; the current folder or one that holds it, or one that holds an
+        input (replacing it would delete them); a non-empty folder without ``overwrite``.
+
+    """
+    if not str(path).strip():
+        raise UserError('output folder: empty path (give the folder to write)')
+    path = os.path.abspath(path)
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise UserError(f'output {path} exists and is not a folder')
+    try:
+        cwd = os.getcwd()
+    except OSError:   # the current folder was removed: nothing of it to protect
+        cwd = None
+    if cwd is not None and _holds(path, cwd):
+        raise UserError(f'output folder {path} is the current folder or holds it (it would be '
+                        'replaced): give a folder of its own')
+    for p in inputs:
+        if p is not None and str(p).strip() and _holds(path, p):
+            raise UserError(f'output folder {path} holds {p} (it would be replaced): give '
+                            'another folder')
+    if os.path.isdir(path) and os.listdir(path) and not overwrite:
+        raise UserError(f'output folder {path} is not empty (use --overwrite to replace it)')
+    return path
+
+
 @contextlib.contextmanager
-def output_dir(path, overwrite=False):
+def output_dir(path, overwrite=False, inputs=()):
     """
     Yield a temporary folder that becomes ``path`` only if the block succeeds.
 
     Parameters
     ----------
     path : str
-        Target folder. It may exist only if empty (or with ``overwrite``).
+        Target folder, checked by :func:`check_output`: it may exist only if empty (or with
+        ``overwrite``), and may not be the current folder or hold it, or hold an input.
     overwrite : bool
         Replace an existing non-empty folder.
+    inputs : sequence of str
+        The paths the tool reads (a bag, a params file).
 
     Yields
     ------
     str
-        The temporary folder to write into.
+        The temporary folder to write into (moved into place with the mode ``os.mkdir`` gives).
 
     """
-    path = os.path.abspath(path)
-    if os.path.exists(path) and not os.path.isdir(path):
-        raise UserError(f'output {path} exists and is not a folder')
-    if os.path.isdir(path) and os.listdir(path) and not overwrite:
-        raise UserError(f'output folder {path} is not empty (use --overwrite to replace it)')
+    path = check_output(path, overwrite, inputs)
     parent = os.path.dirname(path)
     try:
         os.makedirs(parent, exist_ok=True)
@@ -177,6 +289,7 @@ def output_dir(path, overwrite=False):
         raise UserError(f'cannot write {path}: {exc.strerror}') from None
     try:
         yield tmp
+        publish_mode(tmp, folder=True)
         if os.path.isdir(path):
             shutil.rmtree(path)
         os.replace(tmp, path)

@@ -46,7 +46,7 @@ def clip_window(window, t_end):
     return (window[0], min(window[1], t_end))
 
 
-def write_results(trace, scenario, out, plots=True, overwrite=False, extra=None):
+def write_results(trace, scenario, out, plots=True, overwrite=False, extra=None, inputs=()):
     """
     Write a trace, its metrics and its figures into an output folder, atomically.
 
@@ -64,6 +64,9 @@ def write_results(trace, scenario, out, plots=True, overwrite=False, extra=None)
         Replace a non-empty output folder.
     extra : callable, optional
         Called with the temporary folder to add more files before it is moved into place.
+    inputs : sequence of str
+        Paths the run read or wrote besides (refused inside ``out``:
+        :func:`kobuki_mrac.tools.common.check_output`).
 
     Returns
     -------
@@ -74,7 +77,7 @@ def write_results(trace, scenario, out, plots=True, overwrite=False, extra=None)
     if len(trace) < 2:
         raise UserError('the run recorded fewer than two control periods: nothing to write')
     metrics = tracking_metrics(trace, clip_window(scenario.window, trace['t'][-1]))
-    with output_dir(out, overwrite) as tmp:
+    with output_dir(out, overwrite, inputs) as tmp:
         trace.to_csv(os.path.join(tmp, 'trace.csv'))
         write_json(os.path.join(tmp, 'metrics.json'),
                    {'scenario': scenario.name, 'description': scenario.description,

@@ -78,6 +78,7 @@ from kobuki_mrac.core.rls import RlsGains
 from kobuki_mrac.core.sim import SimConfig
 from kobuki_mrac.core.sim import simulate
 from kobuki_mrac.tools.common import output_dir
+from kobuki_mrac.tools.common import seed_arg
 from kobuki_mrac.tools.common import tool_main
 from kobuki_mrac.tools.common import ToolParser
 from kobuki_mrac.tools.common import user_scenario
@@ -642,16 +643,6 @@ def _budget_arg(text):
 _budget_arg.__name__ = 'budget (an integer >= 1)'
 
 
-def _seed_arg(text):
-    val = int(text)
-    if val < 0:
-        raise ValueError
-    return val
-
-
-_seed_arg.__name__ = 'seed (an integer >= 0)'
-
-
 def build_parser():
     """
     Build the parser of ``kobuki_mrac tune-gains``.
@@ -674,7 +665,7 @@ def build_parser():
                    'encoding, timeout, encoders, gyro) or none')
     p.add_argument('--budget', type=_budget_arg, default=DEFAULT_BUDGET,
                    help=f'number of simulations (default {DEFAULT_BUDGET})')
-    p.add_argument('--seed', type=_seed_arg, default=0,
+    p.add_argument('--seed', type=seed_arg, default=0,
                    help='noise seed of the simulations and seed of the search (default 0)')
     p.add_argument('--method', choices=METHODS, default='nelder-mead',
                    help='nelder-mead (local, from the defaults; default) or de (differential '
@@ -736,7 +727,7 @@ def run(opts):
               'the robot at low speed first', file=sys.stderr)
     obj = Objective(sc, effects, space, twin.command_delay, opts.budget, opts.seed,
                     opts.metric)
-    with output_dir(opts.out, opts.overwrite) as tmp:
+    with output_dir(opts.out, opts.overwrite, inputs=(opts.twin,)) as tmp:
         t0 = time.monotonic()
         obj(space.to_unit(space.defaults()))  # the defaults (search() finds them cached)
         expect = (time.monotonic() - t0) * (opts.budget + 3)
