@@ -312,10 +312,13 @@ def _fake_params(path):
     except yaml.YAMLError as exc:
         raise UserError(f'--fake-params {path} is not valid YAML: '
                         f'{str(exc).splitlines()[0]}') from None
+    from kobuki_mrac.presets import file_parameters
     try:
-        p = dict(data['fake_kobuki']['ros__parameters'])
-    except (TypeError, KeyError):
-        raise UserError(f'--fake-params {path} has no fake_kobuki.ros__parameters') from None
+        p = file_parameters(data, 'fake_kobuki') if isinstance(data, dict) else {}
+    except ValueError as exc:
+        raise UserError(f'--fake-params {path}: {exc}') from None
+    if not p:
+        raise UserError(f'--fake-params {path} has no fake_kobuki.ros__parameters')
     try:
         return {k: ([float(x) for x in v] if k == 'theta' else v) for k, v in p.items()}
     except (TypeError, ValueError):
@@ -474,7 +477,9 @@ def run(opts, progress=None, observe=None):
         ident, packets = identify_run(bag, end=t_split - t[0])
         creep, creep_why = _creep(samples[:split], ident.delay_steps,
                                   ident.theta.time_constants(), progress)
-        params_text = params_yaml(ident.theta, packets, os.path.abspath(opts.out))
+        params_text = params_yaml(ident.theta, packets,
+                                  os.path.join(os.path.abspath(opts.out), 'bag'),
+                                  tool='kobuki_mrac calibrate')
         dropin_text = _dropin_yaml(ident.theta, creep.model if creep_why is None else None,
                                    os.path.abspath(opts.out))
         pv, pw = twin_free_run(ident.theta, packets, t[split:], samples[split:, 4],

@@ -111,8 +111,11 @@ def _cmd_scenarios(args):
 
 
 def _cmd_sim(args):
-    m = run_sim(args.scenario, _sim_config(args), args.out, not args.no_plots, args.overwrite)
-    print(f'{args.scenario} / {args.controller}: RMS position error {m["rms_position"] * 100:.3f}'
+    cfg = _sim_config(args)
+    m = run_sim(args.scenario, cfg, args.out, not args.no_plots, args.overwrite)
+    plant = cfg.plant or user_scenario(args.scenario).plant
+    print(f'{args.scenario} / {args.controller} ({args.kinematic_controller} law, {plant} '
+          f'plant): RMS position error {m["rms_position"] * 100:.3f}'
           f' cm over t in [{m["window"][0]:g}, {m["window"][1]:g}] s, max '
           f'{m["max_position"] * 100:.3f} cm')
     print(os.path.abspath(args.out))
@@ -212,15 +215,18 @@ def _add_sim_args(p):
                    'control) or martins (the Martins et al. 2008 baseline)')
     p.add_argument('--kinematic-controller', choices=KINEMATIC_CONTROLLERS, default='tangent',
                    help='kinematic law: tangent (the paper, default) or dfl')
-    p.add_argument('--duration', type=float, default=None, help='override the duration [s]')
+    p.add_argument('--duration', type=float, default=None,
+                   help="simulated time [s] (default: the scenario's); the metrics are taken over "
+                   "the scenario's window, clipped to the run (the whole run when it ends before "
+                   'the window starts)')
     p.add_argument('--seed', type=seed_arg, default=0, help='noise seed (default 0)')
 
 
 def _add_paper_args(p):
     # demo runs the paper reproduction where the node chain cannot run: the same options
-    p.add_argument('--out', default=None)
-    p.add_argument('--seed', type=seed_arg, default=0)
-    p.add_argument('--overwrite', action='store_true')
+    p.add_argument('--out', default=None, help='output folder (default runs/<stamp>-<command>)')
+    p.add_argument('--seed', type=seed_arg, default=0, help='noise seed (default 0)')
+    p.add_argument('--overwrite', action='store_true', help='replace a non-empty --out')
 
 
 def build_parser():
@@ -237,22 +243,29 @@ def build_parser():
     from kobuki_mrac.core.sim import PLANTS
     parser = _Parser(prog='kobuki_mrac', description=__doc__.split('\n\n')[0])
     sub = parser.add_subparsers(dest='command', required=True)
-    sub.add_parser('scenarios', help='list the scenarios').set_defaults(func=_cmd_scenarios)
+    sub.add_parser('scenarios', help='list the scenarios',
+                   description='List the scenarios: name, duration, description.'
+                   ).set_defaults(func=_cmd_scenarios)
 
-    p = sub.add_parser('sim', help='simulate a scenario offline')
-    p.add_argument('--scenario', required=True)
+    p = sub.add_parser('sim', help='simulate a scenario offline',
+                       description="Simulate a scenario offline (the nodes' control step, no "
+                       'ROS) and write trace.csv, metrics.json and the figures.')
+    p.add_argument('--scenario', required=True, help='a name of `kobuki_mrac scenarios`')
     _add_sim_args(p)
     p.add_argument('--effects', choices=('scenario',) + EFFECT_PRESETS, default='scenario',
-                   help='base effects: as the scenario says, none, or every Kobuki effect')
+                   help='base effects: as the scenario says (default), none, or every Kobuki '
+                   'effect (the acceleration limiter stays off)')
     p.add_argument('--plant', choices=('scenario',) + PLANTS, default='scenario',
-                   help='simulated base: as the scenario says (the wheel plant on the Kobuki '
-                   'scenarios), wheels, or theta (the model the controller assumes)')
+                   help='simulated base: as the scenario says (default; the wheel plant on '
+                   'the Kobuki scenarios), wheels, or theta (the model the controller assumes)')
     p.add_argument('--out', required=True, help='output folder')
     p.add_argument('--no-plots', action='store_true', help='skip the figures')
     p.add_argument('--overwrite', action='store_true', help='replace a non-empty --out')
     p.set_defaults(func=_cmd_sim)
 
-    p = sub.add_parser('paper', help="reproduce the paper's section 5")
+    p = sub.add_parser('paper', help="reproduce the paper's section 5",
+                       description="Reproduce the paper's section 5 (paper-circle, "
+                       'paper-disturbance) with figures.')
     _add_paper_args(p)
     p.set_defaults(func=_cmd_paper)
 
@@ -263,7 +276,10 @@ def build_parser():
                    help='also replace the results-table block of this Markdown file')
     p.set_defaults(func=_cmd_table)
 
-    p = sub.add_parser('demo', help='what scripts/demo runs')
+    p = sub.add_parser('demo', help='what scripts/demo runs',
+                       description='What scripts/demo runs: the node chain in lockstep on the '
+                       'fake Kobuki, recorded, then tuned from its bag (the paper reproduction '
+                       'where rclpy is missing).')
     _add_paper_args(p)
     p.set_defaults(func=_cmd_demo)
 
@@ -306,6 +322,12 @@ def main(argv=None):
     except KeyboardInterrupt as exc:
         print('kobuki_mrac: interrupted', file=sys.stderr)
         return interrupt_status(exc)
+    except BrokenPipeError:
+        # the reader went away (`kobuki_mrac scenarios | head -2`): no traceback, and none
+        # either when Python flushes stdout at exit (the Python docs' recipe)
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
 
 
 if __name__ == '__main__':

@@ -73,9 +73,9 @@ def _outputs(out):
 
 def _check_outputs(out):
     params, report = _outputs(out)
-    theta = params['mrac_compensator']['ros__parameters']['theta0']
+    theta = params['/**/mrac_compensator']['ros__parameters']['theta0']
     assert len(theta) == 6 and all(isinstance(x, float) for x in theta)
-    assert params['fake_kobuki']['ros__parameters']['theta'] == theta
+    assert params['/**/fake_kobuki']['ros__parameters']['theta'] == theta
     assert len(report['theta']) == 6
     np.testing.assert_allclose(report['theta'], theta, rtol=1e-5)
     for name in ('fit_v.png', 'fit_w.png', 'rls.png'):
@@ -103,7 +103,7 @@ def test_round_trip_50hz(tmp_path, capsys):
     for i in (2, 4):
         assert est[i] == pytest.approx(true[i], abs=0.01), (i, est)
     assert report['delay']['steps'] == 0
-    fake = params['fake_kobuki']['ros__parameters']
+    fake = params['/**/fake_kobuki']['ros__parameters']
     assert fake['command_delay'] == 0 and fake['plant'] == 'theta'  # the twin states both
     for ch in ('v', 'w'):
         assert report['fit'][ch]['free_run']['r2'] > 0.99
@@ -128,7 +128,7 @@ def test_round_trip_irregular_grid_and_delay(tmp_path, capsys):
     assert rc == 0, err
     params, report = _outputs(tmp_path / 'o2')
     assert report['delay']['steps'] == 1
-    assert params['fake_kobuki']['ros__parameters']['command_delay'] == 1
+    assert params['/**/fake_kobuki']['ros__parameters']['command_delay'] == 1
     np.testing.assert_allclose(np.array(report['theta'])[[0, 1, 3, 5]],
                                theta.as_array()[[0, 1, 3, 5]], rtol=0.05)
 

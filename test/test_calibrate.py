@@ -72,9 +72,9 @@ def test_calibrate_round_trip_lockstep(tmp_path):
     assert any(ln.startswith('calibrate:   5.0 / 40 s') for ln in lines)  # progress
     import yaml
     p = yaml.safe_load((out / 'params.yaml').read_text())
-    theta0 = p['mrac_compensator']['ros__parameters']['theta0']
-    assert p['fake_kobuki']['ros__parameters']['theta'] == theta0
-    assert p['fake_kobuki']['ros__parameters']['command_delay'] == res.delay_packets
+    theta0 = p['/**/mrac_compensator']['ros__parameters']['theta0']
+    assert p['/**/fake_kobuki']['ros__parameters']['theta'] == theta0
+    assert p['/**/fake_kobuki']['ros__parameters']['command_delay'] == res.delay_packets
     rep = json.loads((out / 'report.json').read_text())
     # measured: held-out free-run R^2 v 0.9991, w 0.9990; time constants within 10 % of the
     # truth (tau_v 0.455 s, tau_w 0.444 s); the robot stayed inside the 1 m square
@@ -92,7 +92,7 @@ def test_calibrate_round_trip_lockstep(tmp_path):
     # constant (measured 0.455 / 0.455 s, alpha_fit 0.46 / 0.17: a first-order base fits
     # either way), no second time scale, so none is written
     assert rep['integral']['written'] is False
-    assert 'integral' not in p['mrac_compensator']['ros__parameters']
+    assert 'integral' not in p['/**/mrac_compensator']['ros__parameters']
     dropin = yaml.safe_load((out / 'dropin.yaml').read_text())['/**/mrac_compensator']
     assert dropin['ros__parameters'] == {'theta0': pytest.approx(theta0, rel=1e-5)}
     assert rep['integral']['tau'] == pytest.approx([0.5 / 1.1, 0.4 / 0.9], rel=0.1)
@@ -119,10 +119,10 @@ def test_calibrate_identifies_the_wheel_loops_creep(tmp_path):
     run(_opts('--square', '1.0', '--out', str(tmp_path / 'w'), '--fake', 'lockstep',
               '--fake-params', str(path), '--duration', '60'), progress=lambda line: None)
     p = yaml.safe_load((tmp_path / 'w' / 'params.yaml').read_text())
-    assert 'integral' not in p['mrac_compensator']['ros__parameters']  # the paired chain's
+    assert 'integral' not in p['/**/mrac_compensator']['ros__parameters']  # the paired chain's
     d = yaml.safe_load((tmp_path / 'w' / 'dropin.yaml').read_text())
     d = d['/**/mrac_compensator']['ros__parameters']
-    assert d['mode'] == 'kinematic' and d['theta0'] == p['mrac_compensator'][
+    assert d['mode'] == 'kinematic' and d['theta0'] == p['/**/mrac_compensator'][
         'ros__parameters']['theta0']
     got = WheelIntegral(**d['integral'])
     want = dropin_integral()

@@ -231,3 +231,12 @@ def test_python_m_kobuki_mrac_is_the_cli(tmp_path):
     assert bad.returncode == 2 and 'Traceback' not in bad.stderr, bad.stderr
     assert lines[-1].startswith('kobuki_mrac') and 'no-such-scenario' in lines[-1], lines
     assert list(tmp_path.iterdir()) == []  # nothing written
+
+
+def test_a_closed_stdout_is_no_traceback(tmp_path):
+    """``kobuki_mrac scenarios | head -2``: the reader goes away before the output is written."""
+    p = subprocess.Popen([sys.executable, '-m', 'kobuki_mrac', 'scenarios'], cwd=tmp_path,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL)
+    p.stdout.close()  # closed before the process writes: its write meets a broken pipe
+    err = p.stderr.read().decode()
+    assert p.wait(timeout=60) == 141 and err == '', err

@@ -97,9 +97,9 @@ def test_default_search_keeps_the_adaptation_gains(tmp_path, capsys):
     assert all(set(h['gains']) == {'zeta', 'b'} for h in rep['history'])
     assert rep['node_parameters']['tuned']['gamma'] == list(MracGains().gamma)
     params = yaml.safe_load((out / 'params.yaml').read_text())
-    comp = params['mrac_compensator']['ros__parameters']
+    comp = params['/**/mrac_compensator']['ros__parameters']
     assert set(comp) == {'rls', 'theta0'} and comp['rls'] == {'delay_steps': 1}
-    assert set(params['kinematic_controller']['ros__parameters']['tangent']) == {'zeta', 'b'}
+    assert set(params['/**/kinematic_controller']['ros__parameters']['tangent']) == {'zeta', 'b'}
     rc, stdout, err = _run(['--twin', _twin(tmp_path), '--scenario', 'kobuki-eight', '--out',
                             str(tmp_path / 'other'), '--a-m-per-channel'], capsys)
     assert rc == 2 and '--search all' in err and len(err.strip().splitlines()) == 1
@@ -132,8 +132,8 @@ def test_tune_gains_on_twin(tmp_path, capsys):
     # a working controller on this twin: well under a centimetre
     assert default < 0.01
     params = yaml.safe_load((out / 'params.yaml').read_text())
-    kin = params['kinematic_controller']['ros__parameters']['tangent']
-    comp = dict(params['mrac_compensator']['ros__parameters'])
+    kin = params['/**/kinematic_controller']['ros__parameters']['tangent']
+    comp = dict(params['/**/mrac_compensator']['ros__parameters'])
     comp.update(comp.pop('mrac'))  # the node's mrac.* parameters
     b = tune_gains.BOUNDS
     assert b['zeta'][0] <= kin['zeta'] <= b['zeta'][1]

@@ -162,7 +162,7 @@ def _topic_dict(choice, stats):
             'median_dt': stats.median_dt, 'max_gap': stats.max_gap}
 
 
-def params_yaml(theta, delay_packets, source=''):
+def params_yaml(theta, delay_packets, source='', tool='kobuki_mrac tune'):
     """
     Format the ROS parameter file of the tuned nodes.
 
@@ -173,7 +173,9 @@ def params_yaml(theta, delay_packets, source=''):
     delay_packets : int
         Command delay in 20 ms packets (written for ``fake_kobuki``).
     source : str
-        Written into the header comment.
+        Written into the header comment (the bag).
+    tool : str
+        The tool named there.
 
     Returns
     -------
@@ -186,10 +188,11 @@ def params_yaml(theta, delay_packets, source=''):
     # the twin is a theta plant (fake_kobuki's default is the wheel plant) with its delay; the
     # values are a copy: no YAML alias, which rcl's parser rejects
     fake = {'plant': 'theta', 'theta': list(vals), 'command_delay': int(delay_packets)}
-    data = {'mrac_compensator': {'ros__parameters': {'theta0': vals}},
-            'fake_kobuki': {'ros__parameters': fake}}
+    # /**/: the file applies to the nodes in any namespace (a launch file's namespace:=robot1)
+    data = {'/**/mrac_compensator': {'ros__parameters': {'theta0': vals}},
+            '/**/fake_kobuki': {'ros__parameters': fake}}
     stamp = datetime.datetime.now().isoformat(timespec='seconds')
-    head = f'# Identified by `kobuki_mrac tune` from {source} on {stamp}\n'
+    head = f'# Identified by `{tool}` from {source} on {stamp}\n'
     return head + yaml.safe_dump(data, default_flow_style=None, sort_keys=False)
 
 

@@ -28,7 +28,8 @@ and validates them is :mod:`kobuki_mrac.nodes.parameters`. The pattern:
    description, unit and range (:mod:`kobuki_mrac.core.fields`). There is no scenario on a
    node: the tools turn a scenario into these parameters
    (:func:`kobuki_mrac.presets.scenario_parameters`) and each preset is a YAML file under
-   ``config/`` that states every value in force. Only the trajectory generator has a structural
+   ``config/`` that states every value in force (``nav2.yaml``, the drop-in overlay, only what
+   differs from the defaults). Only the trajectory generator has a structural
    parameter declared first: ``trajectory`` (the type), which decides which shape parameters
    (``<type>.*``) exist.
 2. Every parameter has a range, a set of values, a type with a validation (bool, an array

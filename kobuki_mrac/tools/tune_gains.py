@@ -173,13 +173,15 @@ def load_twin(path):
     if not isinstance(data, dict):
         raise UserError(f'twin {path}: expected a mapping of node names, got '
                         f'{type(data).__name__}')
-    node = data.get('fake_kobuki', data.get('/fake_kobuki'))
-    if node is None:
+    # the keys that apply to a fake_kobuki node, as rcl reads them (fake_kobuki, /**/fake_kobuki)
+    from kobuki_mrac.presets import file_parameters
+    try:
+        params = file_parameters(data, 'fake_kobuki')
+    except ValueError as exc:
+        raise UserError(f'twin {path}: {exc}') from None
+    if not params:
         raise UserError(f'twin {path} has no fake_kobuki section (write it with '
                         '`kobuki_mrac tune`)')
-    params = node.get('ros__parameters') if isinstance(node, dict) else None
-    if not isinstance(params, dict):
-        raise UserError(f'twin {path}: fake_kobuki has no ros__parameters mapping')
     if 'theta' not in params:
         raise UserError(f'twin {path}: fake_kobuki.ros__parameters has no theta')
     theta = params['theta']
@@ -568,9 +570,9 @@ def params_yaml(space, values, twin, source=''):
         comp = {'mrac': {'a_m': [_r(x) for x in mg.a_m], 'gamma': [_r(x) for x in mg.gamma]},
                 'rls': {'forgetting': _r(rg.forgetting, 8), 'delay_steps': int(rg.delay_steps)},
                 'theta0': comp['theta0']}
-    data = {'kinematic_controller': {'ros__parameters': {
+    data = {'/**/kinematic_controller': {'ros__parameters': {
         'tangent': {'zeta': _r(kg.zeta), 'b': _r(kg.b)}}},
-            'mrac_compensator': {'ros__parameters': comp}}
+            '/**/mrac_compensator': {'ros__parameters': comp}}
     stamp = datetime.datetime.now().isoformat(timespec='seconds')
     head = f'# Tuned by `kobuki_mrac tune-gains` {source} on {stamp}\n'
     return head + yaml.safe_dump(data, default_flow_style=None, sort_keys=False)
