@@ -148,7 +148,7 @@ def _parser():
     p.add_argument('--out', default=None, help='write trace.csv, metrics.json, figures here')
     p.add_argument('--record', default=None, help='record a rosbag2 (MCAP) bag here')
     p.add_argument('--overwrite', action='store_true', help='replace a non-empty --out')
-    p.add_argument('--no-plots', action='store_true')
+    p.add_argument('--no-plots', action='store_true', help='skip the figures')
     return p
 
 

@@ -554,23 +554,30 @@ def build_parser():
                    help='side of the free square the robot stands in the middle of [m]')
     p.add_argument('--out', required=True, help='output folder (created; must be empty)')
     p.add_argument('--overwrite', action='store_true', help='replace a non-empty --out')
-    p.add_argument('--duration', type=float, default=60.0, help='excitation length [s] (60)')
+    p.add_argument('--duration', type=float, default=60.0,
+                   help='excitation length [s], 10..600 (60)')
     p.add_argument('--v-max', type=float, default=0.3, help='speed limit [m/s] (0.3, < 0.7)')
-    p.add_argument('--w-max', type=float, default=1.5, help='turn rate limit [rad/s] (1.5)')
-    p.add_argument('--accel', type=float, default=0.4, help='acceleration [m/s^2] (0.4)')
-    p.add_argument('--alpha', type=float, default=2.0, help='angular acceleration (2.0)')
-    p.add_argument('--margin', type=float, default=0.1, help='planning margin [m] (0.1)')
+    p.add_argument('--w-max', type=float, default=1.5,
+                   help='turn rate limit [rad/s] (1.5, < pi)')
+    p.add_argument('--accel', type=float, default=0.4,
+                   help='acceleration [m/s^2] (0.4, < 0.5)')
+    p.add_argument('--alpha', type=float, default=2.0,
+                   help='angular acceleration [rad/s^2] (2.0, < 3.5)')
+    p.add_argument('--margin', type=float, default=0.1,
+                   help='planning margin inside the square [m] (0.1, < half the side)')
     p.add_argument('--seed', type=seed_arg, default=0, help='seed of the excitation (0)')
     p.add_argument('--hold-out', type=float, default=0.3,
-                   help='fraction of the run held out for the fit check (0.3)')
+                   help='fraction of the run held out for the fit check, 0.1..0.5 (0.3)')
     p.add_argument('--odom-timeout', type=float, default=0.3,
-                   help='stop when the odometry is older than this, wall clock [s] (0.3)')
+                   help='stop when the odometry is older than this, wall clock [s], 0.02..0.6 '
+                   '(0.3)')
     p.add_argument('--odom-topic', default=topics.ODOM, help='odometry topic (odom)')
     p.add_argument('--cmd-topic', default=topics.CMD_VEL,
                    help='command topic (cmd_vel; kobuki_node: commands/velocity)')
     p.add_argument('--stamped', action='store_true', help='publish TwistStamped')
     p.add_argument('--fake', choices=('lockstep', 'realtime'), default=None,
-                   help='drive an in-process fake_kobuki instead of a robot')
+                   help='drive an in-process fake_kobuki instead of a robot (default: '
+                   'the robot)')
     p.add_argument('--fake-params', default=None,
                    help='params file for the fake (its fake_kobuki section)')
     return p

@@ -241,7 +241,7 @@ def build_parser():
     """
     from kobuki_mrac.core.base import EFFECT_PRESETS
     from kobuki_mrac.core.sim import PLANTS
-    parser = _Parser(prog='kobuki_mrac', description=__doc__.split('\n\n')[0])
+    parser = _Parser(prog='kobuki_mrac', description=__doc__.split('\n\n')[0].replace('``', '`'))
     sub = parser.add_subparsers(dest='command', required=True)
     sub.add_parser('scenarios', help='list the scenarios',
                    description='List the scenarios: name, duration, description.'

@@ -257,16 +257,17 @@ def build_parser():
     """
     p = ToolParser(prog='kobuki_mrac replay',
                    description='Replay a bag from our chain through the controllers offline.')
-    p.add_argument('bag')
+    p.add_argument('bag', help='rosbag2 folder, metadata.yaml, .db3, .mcap or ROS 1 .bag')
     p.add_argument('--out', required=True, help='output folder')
-    p.add_argument('--mode', choices=MODES, default='mrac', help='compensator mode')
+    p.add_argument('--mode', choices=MODES, default='mrac', help='compensator mode (mrac)')
     p.add_argument('--theta0', type=float, nargs=6, default=None, metavar='THETA',
                    help='initial theta (6 numbers; default kobuki_nominal)')
-    p.add_argument('--ref-topic', default=None)
-    p.add_argument('--cmd-topic', default=None)
-    p.add_argument('--odom-topic', default=None)
-    p.add_argument('--overwrite', action='store_true')
-    p.add_argument('--no-plots', action='store_true')
+    p.add_argument('--ref-topic', default=None, help='reference topic (default: detected)')
+    p.add_argument('--cmd-topic', default=None,
+                   help='recorded command topic (default: detected)')
+    p.add_argument('--odom-topic', default=None, help='odometry topic (default: detected)')
+    p.add_argument('--overwrite', action='store_true', help='replace a non-empty --out')
+    p.add_argument('--no-plots', action='store_true', help='skip the figures')
     return p
 
 

@@ -130,12 +130,15 @@ def build_parser():
     p.add_argument('bag', help='rosbag2 folder, metadata.yaml, .db3, .mcap or ROS 1 .bag')
     p.add_argument('--cmd-topic', default=None, help='command topic (default: detected)')
     p.add_argument('--odom-topic', default=None, help='odometry topic (default: detected)')
-    p.add_argument('--start', type=float, default=None, help='window start [s from bag start]')
-    p.add_argument('--end', type=float, default=None, help='window end [s from bag start]')
+    p.add_argument('--start', type=float, default=None,
+                   help='window start [s from bag start] (default: the start)')
+    p.add_argument('--end', type=float, default=None,
+                   help='window end [s from bag start] (default: the end)')
     p.add_argument('--timeout', type=_timeout_arg, default='auto',
                    help="command timeout [s], 'none' or 'auto' (default)")
     p.add_argument('--delay', type=_delay_arg, default='auto',
-                   help=f"input delay [odometry samples] or 'auto' (default, 0..{DELAY_MAX})")
+                   help=f"input delay [odometry samples], 0..50, or 'auto' (default: searched "
+                   f'in 0..{DELAY_MAX})')
     p.add_argument('--out', required=True, help='output folder')
     p.add_argument('--overwrite', action='store_true', help='replace a non-empty --out')
     p.add_argument('--progress', action='store_true',

@@ -153,7 +153,16 @@ seed_arg.__name__ = f'seed (an integer in 0..{SEED_MAX})'
 
 
 class ToolParser(argparse.ArgumentParser):
-    """The parser of a subcommand module: a mistake becomes a :class:`UserError` (one line)."""
+    """
+    The parser of a subcommand module: a mistake becomes a :class:`UserError` (one line).
+
+    The description (a docstring's first paragraph) loses its reStructuredText literal quotes.
+    """
+
+    def __init__(self, *args, **kwargs):
+        if kwargs.get('description'):
+            kwargs['description'] = kwargs['description'].replace('``', '`')
+        super().__init__(*args, **kwargs)
 
     def error(self, message):
         """Raise the mistake (``tune: argument --delay: ...``) instead of printing the usage."""
