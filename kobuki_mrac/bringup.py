@@ -184,9 +184,14 @@ def _check_args(opts):
         from kobuki_mrac.presets import file_parameters, NODE_NAMES
         for name in NODE_NAMES:
             try:
-                file_parameters(data, name)
+                values = file_parameters(data, name)
             except ValueError as exc:
                 raise UserError(f'{opts.params_file}: {exc}') from None
+            mode = values.get('input_mode', 'paired') if name == 'mrac_compensator' else None
+            if mode not in (None, 'paired'):
+                raise UserError(f'{opts.params_file}: input_mode {mode!r} is the drop-in '
+                                'compensator behind a velocity source (nav2.launch.xml); '
+                                'bringup runs the paired chain')
         opts.file_data = data
     for r in opts.remap:
         if ':=' not in r:
@@ -197,11 +202,11 @@ def _check_args(opts):
             raise UserError(f'{path} exists and is not an empty folder')
     if opts.out is not None:
         check_output(opts.out, opts.overwrite, (opts.params_file, opts.record))
-    if opts.record is not None:
-        check_output(opts.record, False, (opts.params_file,))
     if opts.record is not None and os.path.exists(opts.record):
         if opts.overwrite and os.path.isdir(opts.record) and os.listdir(opts.record):
             raise UserError(f'refusing to overwrite the bag folder {opts.record}')
+    if opts.record is not None:  # empty or absent by now: not the current folder, no input
+        check_output(opts.record, True, (opts.params_file,))
     return sc
 
 
@@ -219,12 +224,18 @@ def undeclared_lines(data, nodes):
     Returns
     -------
     list of str
-        One line per node with such keys (a typo such as ``mrac.gama`` would go unnoticed).
+        One line per node with such keys (a typo such as ``mrac.gama`` would go unnoticed),
+        and one for the keys that name no node of the chain (``mrac_compesator``).
 
     """
     from kobuki_mrac.nodes.parameters import undeclared
-    from kobuki_mrac.presets import file_parameters
+    from kobuki_mrac.presets import file_parameters, unmatched_keys
     out = []
+    if data and nodes:
+        stray = unmatched_keys(data, [n.get_name() for n in nodes], nodes[0].get_namespace())
+        if stray:
+            out.append(f'{", ".join(map(str, stray))} names no node of the chain '
+                       f'({", ".join(n.get_name() for n in nodes)}; ignored)')
     for node in nodes if data else ():
         unknown = undeclared(node, file_parameters(data, node.get_name(), node.get_namespace()))
         if unknown:
@@ -356,11 +367,13 @@ def run(opts):
     try:
         rclpy.init(args=_ros_args(opts), context=context,
                    signal_handler_options=SignalHandlerOptions.NO)
-    except RuntimeError as exc:  # rcl's RCLError: a --remap rule it cannot parse
-        if not opts.remap:
-            raise
-        raise UserError('ROS refused the --remap rules: '
-                        + str(exc).splitlines()[0].split('. Error:')[0]) from None
+    except RuntimeError as exc:  # rcl's RCLError: a params file or --remap rule it cannot parse
+        why = str(exc).splitlines()[0].split('. Error:')[0]
+        if opts.params_file and 'params file' in why:
+            raise UserError(f'{opts.params_file}: ROS cannot read it: {why}') from None
+        if opts.remap and 'remap' in why:
+            raise UserError(f'ROS refused the --remap rules: {why}') from None
+        raise
     stop = []
     old = {sig: signal.signal(sig, lambda *_: stop.append(True))
            for sig in (signal.SIGINT, signal.SIGTERM)}
@@ -378,7 +391,8 @@ def run(opts):
             if opts.params_file is None:
                 raise  # the tool's own parameters: a bug
             raise UserError(f'{opts.params_file}: {exc}') from None
-        for line in undeclared_lines(opts.file_data, chain.nodes):
+        for line in undeclared_lines(opts.file_data,
+                                     [n for n in chain.nodes if n is not chain.recorder]):
             print(f'warning: {opts.params_file}: {line}', file=sys.stderr)
         chain.meta['fake_base'] = not opts.no_fake
         if opts.record:

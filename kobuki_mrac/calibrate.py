@@ -289,8 +289,11 @@ def _fake_node(mode, params_file, context):
     overrides.update({'lockstep': mode == 'lockstep', 'lockstep_autostart': False,
                       'use_sim_time': False})
     try:
-        node = FakeKobuki(context=context, parameter_overrides=[
-            Parameter(k, value=v) for k, v in overrides.items()])
+        params = [Parameter(k, value=v) for k, v in overrides.items()]
+    except TypeError as exc:   # a value no ROS parameter can hold (a mixed list, a null)
+        raise UserError(f'--fake-params {params_file}: {exc}') from None
+    try:
+        node = FakeKobuki(context=context, parameter_overrides=params)
     except PARAMETER_ERRORS as exc:
         if not params_file:
             raise  # the tool's own overrides: a bug

@@ -42,7 +42,8 @@ from kobuki_mrac.core.wheels import (floor, Payload, pid_preset, PID_PRESETS, Pl
 
 __all__ = ['DEFAULT_SCENARIO', 'NODE_NAMES', 'TRAJECTORY_CLASSES', 'trajectory_kind',
            'shape_fields', 'trajectory_parameters', 'limits_parameters', 'effects_parameters',
-           'scenario_parameters', 'flatten', 'file_parameters', 'DRIVER_COMMAND_TIMEOUT',
+           'scenario_parameters', 'flatten', 'file_parameters', 'unmatched_keys',
+           'DRIVER_COMMAND_TIMEOUT',
            'wheel_plant_parameters', 'build_wheel_plant', 'gains_parameters',
            'gains_from_parameters', 'section_from_parameters']
 
@@ -371,6 +372,30 @@ def _key_regex(key):
         else:
             parts.append('/' + re.escape(token).replace(r'\*', '[^/]*'))
     return re.compile(''.join(parts) + '$')
+
+
+def unmatched_keys(data, node_names, namespace=''):
+    """
+    Return the keys of a parameter file that apply to none of the nodes (a misspelt node name).
+
+    Parameters
+    ----------
+    data : dict
+        The loaded YAML of a ROS parameter file.
+    node_names : sequence of str
+        The nodes it is given to.
+    namespace : str
+        Their namespace.
+
+    Returns
+    -------
+    list of str
+        The keys, in the file's order (rcl matches keys as :func:`file_parameters` does).
+
+    """
+    ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
+    return [key for key in (data or {}) if not isinstance(key, str) or not any(
+        _key_regex(key).match(f'{ns}/{name}') for name in node_names)]
 
 
 def file_parameters(data, node_name, namespace=''):

@@ -164,11 +164,15 @@ def test_a_key_no_node_declares_is_named(tmp_path, capfd):
     from kobuki_mrac.cli import main
     f = tmp_path / 'typo.yaml'
     f.write_text('mrac_compensator:\n  ros__parameters:\n    mrac.gama: [1.0]\n'
-                 '    mrac.gamma: [5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0]\n')
+                 '    mrac.gamma: [5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0]\n'
+                 'mrac_compesator:\n  ros__parameters:\n    mode: fixed\n')
     assert main(['bringup', '--lockstep', '--duration', '0.5', '--no-plots', '--params-file',
                  str(f), '--out', str(tmp_path / 'out')]) == 0
     err = [ln for ln in capfd.readouterr().err.splitlines() if ln.startswith('warning')]
-    assert err == [f'warning: {f}: mrac_compensator declares no mrac.gama (ignored)'], err
+    assert err == [
+        f'warning: {f}: mrac_compesator names no node of the chain (trajectory_generator, '
+        'kinematic_controller, mrac_compensator, fake_kobuki; ignored)',
+        f'warning: {f}: mrac_compensator declares no mrac.gama (ignored)'], err
 
 
 def test_ctrl_c_stops_cleanly_and_keeps_the_outputs(tmp_path):

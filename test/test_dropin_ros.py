@@ -34,6 +34,8 @@ from _lockstep import set_clock, settle  # noqa: I100
 pytestmark = pytest.mark.ros
 
 PERIOD = 20_000_000  # ns
+#: the clock and the stamps the node sees start here (a zero stamp is an unset one: refused)
+T0 = 1_000_000_000  # ns
 
 
 class _Harness:
@@ -85,11 +87,12 @@ class _Harness:
         from geometry_msgs.msg import Twist
 
         from kobuki_mrac.nodes.convert import twist_stamped_message
-        self._set_clock(s)
+        self._set_clock(T0 + s)
         c = self.comp.counters
         n = c.get('requests', 0)
         if self.stamped:
-            msg = twist_stamped_message(s if stamp_ns is None else stamp_ns, 'base_link', v, w)
+            msg = twist_stamped_message(T0 + s if stamp_ns is None else stamp_ns, 'base_link', v,
+                                        w)
         else:
             msg = Twist()
             msg.linear.x, msg.angular.z = float(v), float(w)
@@ -99,13 +102,13 @@ class _Harness:
     def odometry(self, k):
         """Publish odometry sample ``k``, wait for the answer (if any), step the base."""
         from kobuki_mrac.nodes.convert import odometry_message
-        s = k * PERIOD
-        self._set_clock(s)
+        s = k * PERIOD   # the rows' time; the node's is T0 later
+        self._set_clock(T0 + s)
         c = self.comp.counters
         n_odom, n_cmd = c.get('odom', 0), len(self.cmds)
         m = self.base.measure()
-        self.odom.publish(odometry_message(s, 'odom', 'base_footprint', m.x, m.y, m.yaw, m.v,
-                                           m.w))
+        self.odom.publish(odometry_message(T0 + s, 'odom', 'base_footprint', m.x, m.y, m.yaw,
+                                           m.v, m.w))
         _spin_until(self.ex, lambda: c.get('odom', 0) > n_odom)
         if self.comp.requests.ever:
             _spin_until(self.ex, lambda: len(self.cmds) > n_cmd)
@@ -265,7 +268,7 @@ def test_dropin_twist_stamped_with_foreign_stamps(ctx):  # noqa: F811
                 # the output is stamped with the odometry it answers, whatever the request's
                 from kobuki_mrac.nodes.convert import stamp_to_ns
                 got = [stamp_to_ns(c[2]) for c in h.cmds]
-                assert got == [round(r[0] * 1e9) for r in h.rows[1:]]
+                assert got == [T0 + round(r[0] * 1e9) for r in h.rows[1:]]
         finally:
             h.destroy()
     for r in runs[1:]:

@@ -45,6 +45,15 @@ def _check_odom(g, stamp, now, x=0.0, y=0.0, yaw=0.0, v=0.0, w=0.0, frame='odom'
 # ------------------------------------------------------------------ the checks (no ROS)
 
 
+@pytest.mark.parametrize('sec, nanosec, valid', [
+    (0, 0, False),        # header.stamp never set (ROS's "no time")
+    (-1, 0, False), (1, 1_000_000_000, False), (0, -1, False),
+    (0, 1, True), (1, 0, True), (1_700_000_000, 999_999_999, True),
+])
+def test_stamp_valid(sec, nanosec, valid):
+    assert guard.stamp_valid(sec, nanosec) is valid
+
+
 @pytest.mark.parametrize('kw, reason', [
     ({'valid': False}, guard.BAD_STAMP),
     ({'frame': 'map'}, guard.WRONG_FRAME),
@@ -164,6 +173,9 @@ def _bad_cases(stamp, good):
     m = copy.deepcopy(msg())
     m.header.stamp.nanosec = 1_500_000_000
     yield guard.BAD_STAMP, m
+    m = copy.deepcopy(msg())
+    m.header.stamp.sec, m.header.stamp.nanosec = 0, 0  # never set: it drove the base once
+    yield guard.BAD_STAMP, m
     yield guard.FUTURE, _odom_msg(stamp + 5_000_000_000, x, y, yaw, v, w)
 
 
@@ -209,10 +221,11 @@ def test_kinematic_controller_rejects_bad_odometry_and_references(ctx):  # noqa:
         _spin_until(ex, lambda: k * PERIOD in got)
     try:
         h.connect()
-        set_clock(0)
-        for k in range(5):
+        # from stamp 1 period on: a zero stamp is an unset one (rejected as bad_stamp)
+        set_clock(1)
+        for k in range(1, 6):
             send_ref(reference_message(k * PERIOD, 'odom', line.sample(k * 0.02)))
-        for k in range(10):
+        for k in range(1, 10):
             step(k)
         expected = {}
         k = 10
@@ -230,7 +243,7 @@ def test_kinematic_controller_rejects_bad_odometry_and_references(ctx):  # noqa:
             assert c.get(f'odom_rejected.{reason}') == n, (reason, dict(c))
         assert c['odom_rejected'] == sum(expected.values())
         # no command answered a rejected message: one per good odometry stamp
-        assert sorted(got) == [j * PERIOD for j in range(k + 1)]
+        assert sorted(got) == [j * PERIOD for j in range(1, k + 1)]
         # a teleport: rejected once, confirmed by the next sample, which is answered
         k += 1
         step(k)

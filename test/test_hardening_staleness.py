@@ -166,11 +166,12 @@ def test_kinematic_controller_on_a_stale_reference(ctx):  # noqa: F811
         settle(ex)
     try:
         h.connect()
-        for k in range(5):
+        # from stamp 1 period on: a zero stamp is an unset one (rejected as bad_stamp)
+        for k in range(1, 5):
             ref_pub.publish(reference_message(k * PERIOD, 'odom', line.sample(k * 0.02)))
-        for k in range(100):
+        for k in range(1, 100):
             step(k)
-        assert sorted(got) == [k * PERIOD for k in range(100)]
+        assert sorted(got) == [k * PERIOD for k in range(1, 100)]
         # the generator stops: its newest sample is stamped 104; odometry goes on to 199
         for k in range(100, 200):
             step(k, ref=False)

@@ -57,6 +57,21 @@ def _run(argv, capsys):
     return rc, out, err
 
 
+def test_the_twin_tune_writes_is_read_in_any_namespace(tmp_path):
+    """``tune`` writes ``/**/fake_kobuki`` (any namespace); the twin loader reads that form."""
+    import yaml
+
+    from kobuki_mrac.bag.tune import params_yaml
+    from kobuki_mrac.core.model import Theta
+    from kobuki_mrac.presets import file_parameters
+    text = params_yaml(Theta(*TWIN_THETA), 2, 'a test')
+    data = yaml.safe_load(text)
+    assert set(data) == {'/**/mrac_compensator', '/**/fake_kobuki'}
+    assert file_parameters(data, 'mrac_compensator', '/robot1')['theta0'] == TWIN_THETA
+    twin = tune_gains.load_twin(_twin(tmp_path, text))
+    assert list(twin.theta.as_array()) == TWIN_THETA and twin.command_delay == 2
+
+
 def test_gain_space_round_trip():
     for per_channel, search in ((False, 'kinematic'), (False, 'all'), (True, 'all')):
         space = tune_gains.GainSpace(per_channel, search)

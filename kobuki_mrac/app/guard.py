@@ -17,7 +17,8 @@ Input checks: what an odometry, reference or ``u_c`` message must satisfy before
 
 The checks, in order (the first failing one is the reason, a counter name):
 
-- ``bad_stamp``: a negative time or ``nanosec >= 1e9``;
+- ``bad_stamp``: a zero time (``header.stamp`` never set: ROS's "no time"), a negative one or
+  ``nanosec >= 1e9``;
 - ``wrong_frame``: ``header.frame_id`` (odometry, reference) is not ``odom_frame``, or
   ``child_frame_id`` (odometry; ``header.frame_id`` of ``u_c``) is not ``base_frame`` (an empty
   setting accepts any frame);
@@ -90,15 +91,16 @@ class OdomFields(NamedTuple):
 
 def stamp_valid(sec, nanosec):
     """
-    Tell whether a ``builtin_interfaces/Time`` is a valid, non-negative time.
+    Tell whether a ``builtin_interfaces/Time`` is a valid time, set and positive.
 
     Returns
     -------
     bool
-        False for a negative ``sec`` or ``nanosec`` outside ``[0, 1e9)``.
+        False for zero (a stamp nobody set: it would pass the stamp order checks once, and its
+        sample would be answered), a negative ``sec`` or ``nanosec`` outside ``[0, 1e9)``.
 
     """
-    return sec >= 0 and 0 <= nanosec < 1_000_000_000
+    return (sec > 0 or (sec == 0 and nanosec > 0)) and 0 <= nanosec < 1_000_000_000
 
 
 @dataclass(frozen=True)
@@ -194,6 +196,7 @@ class Verdict(NamedTuple):
 
 
 _ACCEPT = Verdict(True)
+_BAD_STAMP_DETAIL = 'stamp zero (header.stamp not set), negative or nanosec >= 1e9'
 
 
 def _reject(reason, detail):
@@ -260,7 +263,7 @@ def _check_pose(gate, cfg, valid_stamp, stamp_ns, frame_id, child_frame_id, x, y
     # the checks of a reference or odometry sample in their order: stamp, frames, values,
     # orientation, then the gate's verdict on the stamp (not recorded: the caller accepts)
     if not valid_stamp:
-        return _reject(BAD_STAMP, 'invalid stamp')
+        return _reject(BAD_STAMP, _BAD_STAMP_DETAIL)
     if cfg.odom_frame and frame_id != cfg.odom_frame:
         return _reject(WRONG_FRAME, f'frame_id {frame_id!r}, expected {cfg.odom_frame!r}')
     if child_frame_id is not None and cfg.base_frame and child_frame_id != cfg.base_frame:
@@ -443,7 +446,7 @@ class CommandGuard:
 
         """
         if not valid_stamp:
-            return _reject(BAD_STAMP, 'invalid stamp')
+            return _reject(BAD_STAMP, _BAD_STAMP_DETAIL)
         if cfg.base_frame and frame_id != cfg.base_frame:
             return _reject(WRONG_FRAME, f'frame_id {frame_id!r}, expected {cfg.base_frame!r}')
         if not (math.isfinite(v) and math.isfinite(w)):

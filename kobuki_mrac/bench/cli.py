@@ -38,6 +38,7 @@ from kobuki_mrac.bench.memory import run_memory
 from kobuki_mrac.bench.montecarlo import run_montecarlo
 from kobuki_mrac.bench.report import write_report
 from kobuki_mrac.bench.robustness import run_robustness
+from kobuki_mrac.bench.ros import DOMAIN_ID_MAX
 from kobuki_mrac.bench.speed import run_speed
 from kobuki_mrac.bench.targets import evaluate_targets
 from kobuki_mrac.bench.tracking import run_tracking, tracking_scenarios
@@ -46,9 +47,6 @@ from kobuki_mrac.tools.common import (default_run_dir, output_dir, seed_arg, too
                                       ToolParser, user_scenario, UserError)
 
 __all__ = ['SECTIONS', 'build_parser', 'run_bench', 'main']
-
-#: the largest ROS_DOMAIN_ID (Fast DDS's port mapping ends there; ROS 2's "About Domain ID")
-DOMAIN_ID_MAX = 232
 
 SECTIONS = ('tracking', 'robustness', 'montecarlo', 'identification', 'velocity', 'creep',
             'compute', 'latency', 'speed', 'memory')

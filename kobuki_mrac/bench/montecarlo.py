@@ -124,12 +124,14 @@ def _mc_one(job):
 
 def _worker_init():
     """
-    Let a worker die quietly on SIGTERM (``Pool.terminate`` sends it at the end of every run).
+    Let a worker die quietly (the parent handles the interrupt and ends the pool).
 
-    A forked worker inherits the command line's handler, which raises
-    :class:`kobuki_mrac.tools.common.Terminated` (each worker would print its traceback).
+    ``Pool.terminate`` sends SIGTERM at the end of every run: a forked worker inherits the
+    command line's handler, which raises :class:`kobuki_mrac.tools.common.Terminated` (each
+    worker would print its traceback); Ctrl-C reaches the whole process group.
     """
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def run_montecarlo(runs=100, seed=0, workers=None, controllers=MC_CONTROLLERS, duration=None,

@@ -28,15 +28,27 @@ import signal
 import sys
 import time
 
-__all__ = ['default_domain_id', 'relay_node_class', 'ring_node_classes', 'relay_main',
-           'profiled_node_main']
+__all__ = ['DOMAIN_ID_MAX', 'default_domain_id', 'relay_node_class', 'ring_node_classes',
+           'relay_main', 'profiled_node_main']
+
+
+#: the largest ROS_DOMAIN_ID (Fast DDS's port mapping ends there; ROS 2's "About Domain ID")
+DOMAIN_ID_MAX = 232
 
 
 def default_domain_id():
     """Return the ROS_DOMAIN_ID of the bench (``KOBUKI_MRAC_BENCH_DOMAIN_ID``, or the pid's)."""
     env = os.environ.get('KOBUKI_MRAC_BENCH_DOMAIN_ID')
     if env:
-        return int(env)
+        try:
+            val = int(env)
+        except ValueError:
+            val = -1
+        if not 0 <= val <= DOMAIN_ID_MAX:
+            from kobuki_mrac.tools.common import UserError
+            raise UserError(f'KOBUKI_MRAC_BENCH_DOMAIN_ID must be an integer in '
+                            f'0..{DOMAIN_ID_MAX}, got {env!r}')
+        return val
     # 1..101 (the ids whose DDS ports stay below Linux's ephemeral range), never 0 (the
     # default); shifted from the test suite's pid % 101 + 1
     return 1 + (os.getpid() + 50) % 101

@@ -248,7 +248,7 @@ def odom_fields(sec, nanosec, frame_id, child_frame_id, x, y, quat, v, w):
         The fields.
 
     """
-    return OdomFields(sec >= 0 and nanosec < 1_000_000_000, _ns(sec, nanosec), frame_id,
+    return OdomFields(stamp_valid(sec, nanosec), _ns(sec, nanosec), frame_id,
                       child_frame_id, x, y, angles.quaternion_to_yaw(*quat), v, w, quat)
 
 

@@ -153,8 +153,13 @@ class MracCompensatorNode(Node):
         self._read_command = cdr.stamped_twist_reader()
         qos.subscription(self, Odometry, topics.ODOM, self._on_odom, qos.ODOMETRY_IN, raw=True)
         if velocity_mode:
-            qos.subscription(self, TwistStamped if self._stamped else Twist, topics.CMD_VEL_IN,
-                             self._on_request, qos.COMMAND)
+            req = qos.subscription(self, TwistStamped if self._stamped else Twist,
+                                   topics.CMD_VEL_IN, self._on_request, qos.COMMAND)
+            if req.topic_name == self._cmd_pub.topic_name:
+                raise ValueError(f'{topics.CMD_VEL_IN} and {topics.CMD_VEL} both resolve to '
+                                 f'{req.topic_name}: the compensator would take its own '
+                                 'commands as requests; remap one (nav2.launch.xml: input, '
+                                 'output)')
         else:
             qos.subscription(self, TwistStamped, topics.KINEMATIC_CMD_VEL, self._on_command,
                              qos.COMMAND, raw=True)

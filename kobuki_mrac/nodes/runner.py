@@ -38,6 +38,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 from kobuki_mrac.app import telemetry
+from kobuki_mrac.nodes.parameters import PARAMETER_ERRORS
 
 __all__ = ['run', 'make_executor', 'Pacer', 'Throttle', 'write_log', 'DIAGNOSTIC_LEVELS']
 
@@ -159,8 +160,8 @@ def run(node_class, args=None):
     try:
         try:
             node = node_class()
-        except ValueError as exc:  # invalid parameters: the reason, not a traceback
-            print(f'{node_class.__name__}: {exc}', file=sys.stderr)
+        except PARAMETER_ERRORS as exc:  # invalid parameters: the reason, not a traceback
+            print(f'{node_class.__name__}: {" ".join(str(exc).split())}', file=sys.stderr)
             status = 1
         else:
             executor = make_executor()

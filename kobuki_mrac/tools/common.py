@@ -50,7 +50,8 @@ class Terminated(KeyboardInterrupt):
     SIGTERM, raised where the process is (:func:`terminate_as_interrupt`).
 
     A ``KeyboardInterrupt``, so a tool unwinds as on Ctrl-C: a driving tool sends its zero
-    command, :func:`output_dir` removes its temporary folder; the exit code is 143.
+    command, :func:`output_dir` removes its temporary folder; the exit code is 143 (``bringup``
+    handles both signals itself and keeps what it recorded, exit 0).
     """
 
 
@@ -59,9 +60,21 @@ def _raise_terminated(signum, frame):
 
 
 def terminate_as_interrupt():
-    """Make SIGTERM raise :class:`Terminated` in the main thread (the command line's main)."""
+    """
+    Make SIGTERM raise :class:`Terminated` (in the main thread; elsewhere nothing changes).
+
+    Returns
+    -------
+    callable
+        Puts the previous handler back (the command line's main calls it on the way out).
+
+    """
     import signal
-    signal.signal(signal.SIGTERM, _raise_terminated)
+    import threading
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None   # signal handlers belong to the main thread
+    old = signal.signal(signal.SIGTERM, _raise_terminated)
+    return lambda: signal.signal(signal.SIGTERM, old)
 
 
 def interrupt_status(exc):
@@ -240,13 +253,17 @@ def check_output(path, overwrite=False, inputs=()):
     Raises
     ------
     UserError
-        An empty path; a file; the current folder or one that holds it, or one that holds an
-        input (replacing it would delete them); a non-empty folder without ``overwrite``.
+        An empty path; a symbolic link; a file; the current folder or one that holds it, or one
+        that holds an input (replacing it would delete them); a non-empty folder without
+        ``overwrite``.
 
     """
     if not str(path).strip():
         raise UserError('output folder: empty path (give the folder to write)')
     path = os.path.abspath(path)
+    if os.path.islink(path):
+        raise UserError(f'output folder {path} is a symbolic link (it would be replaced by a '
+                        'folder): give the folder itself')
     if os.path.exists(path) and not os.path.isdir(path):
         raise UserError(f'output {path} exists and is not a folder')
     try:
@@ -291,11 +308,11 @@ def output_dir(path, overwrite=False, inputs=()):
     try:
         os.makedirs(parent, exist_ok=True)
     except OSError as exc:
-        raise UserError(f'cannot create {parent}: {exc.strerror}') from None
+        raise UserError(f'cannot create {parent}: {exc.strerror or exc}') from None
     try:
         tmp = tempfile.mkdtemp(prefix='.' + os.path.basename(path) + '.', dir=parent)
     except OSError as exc:
-        raise UserError(f'cannot write {path}: {exc.strerror}') from None
+        raise UserError(f'cannot write {path}: {exc.strerror or exc}') from None
     try:
         yield tmp
         publish_mode(tmp, folder=True)
@@ -304,7 +321,7 @@ def output_dir(path, overwrite=False, inputs=()):
         os.replace(tmp, path)
     except OSError as exc:
         shutil.rmtree(tmp, ignore_errors=True)
-        raise UserError(f'cannot write {path}: {exc.strerror}') from None
+        raise UserError(f'cannot write {path}: {exc.strerror or exc}') from None
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
