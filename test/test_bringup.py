@@ -148,6 +148,18 @@ def test_a_value_the_nodes_refuse_is_a_one_line_error(tmp_path, capsys, node, li
     assert not out.exists() and sorted(os.listdir(tmp_path)) == ['bad.yaml']
 
 
+def test_the_drop_in_preset_is_refused(tmp_path, capsys):
+    """config/nav2.yaml runs the compensator behind a velocity source: the paired chain hung."""
+    from pathlib import Path
+
+    from kobuki_mrac.cli import main
+    nav2 = Path(__file__).resolve().parents[1] / 'config' / 'nav2.yaml'
+    assert main(['bringup', '--lockstep', '--duration', '1', '--params-file', str(nav2),
+                 '--out', str(tmp_path / 'out')]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "input_mode 'velocity'" in err[0], err
+
+
 @pytest.mark.parametrize('rule', ['cmd_vel:=bad name', 'odom:='])
 def test_a_remap_rule_ros_refuses_is_a_one_line_error(tmp_path, capsys, rule):
     from kobuki_mrac.cli import main

@@ -217,3 +217,24 @@ def test_sigterm_stops_the_compensator_after_its_zero_command(tmp_path):
         node.destroy_node()
         ex.shutdown()
         rclpy.try_shutdown(context=ctx)
+
+
+@pytest.mark.parametrize('node, args, expect', [
+    ('mrac_compensator', ['-p', 'control_period:=0.0'], 'control_period out of range'),
+    ('mrac_compensator', ['-p', 'input_timeout:=abc'], "expecting type 'DOUBLE'"),
+    ('kinematic_controller', ['-p', 'tangent.zeta:=-1.0'], 'tangent.zeta'),
+    ('trajectory_generator', ['-p', 'laps:=-1'], 'laps'),
+    ('fake_kobuki', ['-p', 'seed:=abc'], 'seed'),
+    # the drop-in compensator's input remapped onto its own output: it would answer itself
+    ('mrac_compensator', ['-p', 'input_mode:=velocity', '-r', 'cmd_vel_in:=cmd_vel'],
+     'both resolve to /cmd_vel'),
+])
+def test_a_refused_parameter_is_one_line_and_exit_1(tmp_path, node, args, expect):
+    env = dict(os.environ, ROS_LOG_DIR=str(tmp_path), ROS_DOMAIN_ID='0',
+               ROS_AUTOMATIC_DISCOVERY_RANGE='OFF')
+    p = subprocess.run([sys.executable, '-m', f'kobuki_mrac.nodes.{node}', '--ros-args', *args],
+                       env=env, capture_output=True, text=True, timeout=60,
+                       stdin=subprocess.DEVNULL)
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip() and not ln.startswith('[')]
+    assert p.returncode == 1 and 'Traceback' not in p.stderr, p.stderr
+    assert len(lines) == 1 and expect in lines[0], p.stderr

@@ -151,3 +151,24 @@ def test_the_current_folder_is_never_replaced(tmp_path, monkeypatch, capsys, arg
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and ('current folder' in err[0] or 'empty path' in err[0]), err
     assert sorted(os.listdir(work)) == ['precious.txt']
+
+
+def test_a_symlinked_out_is_refused_before_the_run(tmp_path, monkeypatch, capsys):
+    """A symlinked --out is refused before the run (rmtree refused it after the run)."""
+    import os
+    (tmp_path / 'real').mkdir()
+    (tmp_path / 'real' / 'keep.txt').write_text('x\n')
+    os.symlink(tmp_path / 'real', tmp_path / 'link')
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(['sim', '--scenario', 'kobuki-eight', '--duration', '1', '--no-plots',
+                     '--out', 'link', '--overwrite']) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and 'symbolic link' in err[0], err
+    assert os.listdir(tmp_path / 'real') == ['keep.txt']
+
+
+def test_the_command_line_puts_the_sigterm_handler_back():
+    import signal
+    before = signal.getsignal(signal.SIGTERM)
+    assert cli.main(['scenarios']) == 0
+    assert signal.getsignal(signal.SIGTERM) is before
