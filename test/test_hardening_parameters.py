@@ -105,6 +105,10 @@ def test_every_parameter_is_bounded_and_a_value_outside_is_rejected(nodes):
                        or bool(d.floating_point_range) or bool(d.integer_range)
                        or bool(d.additional_constraints))
             assert bounded, f'{what} has no range, no set of values and is writable'
+            if p.type_ in (Parameter.Type.DOUBLE, Parameter.Type.INTEGER) and not (
+                    name == 'start_type_description_service' or name.startswith('qos_')):
+                # read-only ones too: the descriptor is what `ros2 param describe` shows
+                assert d.floating_point_range or d.integer_range, f'{what}: no range'
             if p.type_ == Parameter.Type.STRING and not d.read_only:
                 assert 'one of' in d.additional_constraints, what
             if p.type_ == Parameter.Type.DOUBLE_ARRAY:

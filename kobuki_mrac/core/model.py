@@ -252,9 +252,11 @@ class KobukiLimits:
     """
 
     v_max: float = documented(
-        0.7, 'Velocity limit |v| <= v_max [m/s] (.inf: none; Kobuki 0.7).', unit='m/s')
+        0.7, 'Velocity limit |v| <= v_max [m/s] (.inf: none; Kobuki 0.7).', unit='m/s',
+        lo=1e-3, hi=math.inf)
     w_max: float = documented(
-        math.pi, 'Velocity limit |w| <= w_max [rad/s] (.inf: none; Kobuki pi).', unit='rad/s')
+        math.pi, 'Velocity limit |w| <= w_max [rad/s] (.inf: none; Kobuki pi).', unit='rad/s',
+        lo=1e-3, hi=math.inf)
     a_max: Optional[float] = documented(
         None, 'Linear acceleration limit [m/s^2] (0: none; kobuki_core limiter 0.5).',
         unit='m/s^2', lo=0.0, hi=1000.0)

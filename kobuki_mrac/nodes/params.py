@@ -172,6 +172,11 @@ def build_guard(values):
 _SHAPE_UNITS = {'radius': 'm', 'speed': 'm/s (circle: negative runs clockwise)', 'cx': 'm',
                 'cy': 'm', 'phase': 'rad', 'amplitude': 'm', 'period_s': 's', 'side': 'm',
                 'corner_length': 'm', 'heading': 'rad', 'x0': 'm', 'y0': 'm'}
+#: the range stated in each shape parameter's descriptor (the core class checks the rest)
+_SHAPE_RANGES = {'radius': (1e-6, 1e6), 'speed': (-100.0, 100.0), 'cx': (-1e6, 1e6),
+                 'cy': (-1e6, 1e6), 'phase': (-1e3, 1e3), 'amplitude': (1e-6, 1e6),
+                 'period_s': (1e-6, 1e6), 'side': (1e-6, 1e6), 'corner_length': (0.0, 1e6),
+                 'heading': (-1e3, 1e3), 'x0': (-1e6, 1e6), 'y0': (-1e6, 1e6)}
 
 
 class TrajectoryConfig(NamedTuple):
@@ -209,7 +214,9 @@ def trajectory_specs(kind):
 
     """
     specs = [Spec(f'{kind}.{name}', float(default),
-                  f'{kind} {name} [{_SHAPE_UNITS.get(name, "-")}].', read_only=True)
+                  f'{kind} {name} [{_SHAPE_UNITS.get(name, "-")}].', read_only=True,
+                  lo=_SHAPE_RANGES.get(name, (-1e6, 1e6))[0],
+                  hi=_SHAPE_RANGES.get(name, (-1e6, 1e6))[1])
              for name, default in shape_fields(kind)]
     specs += [
         _period_spec(),
