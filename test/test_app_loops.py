@@ -130,6 +130,25 @@ def test_compensator_loop_publish_hook_gives_the_same_commands_and_items():
     assert plain.supervisor.state == hooked.supervisor.state
 
 
+def test_compensator_loop_diagnostics_name_the_inputs_that_never_came():
+    """A compensator that never heard an input said OK, 'waiting for u_c' (odometry not named)."""
+    h = _Comp()
+    lp = h.loop
+    level, message, _ = lp.diagnostics(0)
+    assert (level, message) == (WARN, 'waiting for odom and u_c')
+    h.step(1, send_uc=False)
+    assert lp.diagnostics(PERIOD)[:2] == (WARN, 'waiting for u_c')
+    # stale and rejecting: the summary says both (the rejection may be why it is stale)
+    for k in range(2, 41):
+        h.step(k)
+    for k in range(41, 80):
+        h.step(k, send_odom=False)
+        h.take(k, lp.odometry(odom(k * PERIOD, frame='map'), k * PERIOD))
+    level, message, _ = lp.diagnostics(80 * PERIOD)
+    assert level == WARN and message.startswith('inputs stale'), message
+    assert "odom wrong_frame (frame_id 'map', expected 'odom')" in message, message
+
+
 @pytest.mark.parametrize('missing', ['u_c', 'odom'])
 def test_compensator_loop_zero_at_the_control_rate_while_stale_then_resume(missing):
     h = _Comp()

@@ -553,15 +553,21 @@ class CompensatorLoop:
             if out.saturated:
                 level, message = WARN, 'command saturated'
         if out is None:
-            message = 'waiting for u_c'
+            # nothing commanded yet: name the inputs that never came (WARN: a robot waits)
+            wanted = (('odom', 'odom'),
+                      ('requests', 'requests') if self.velocity_mode else ('u_c', 'u_c'))
+            missing = [name for name, key in wanted if not self.counters.get(key)]
+            message = 'waiting for ' + (' and '.join(missing) if missing else wanted[1][0])
+            if missing:
+                level = WARN
         if self.hold_active(now):
             level, message = WARN, 'suspect inputs: adaptation frozen'
-        rejected = self._rejections.take_summary()
-        if rejected is not None:
-            level = WARN
-            message += '; ' + rejected
         if self.stale_since is not None:
             level, message = WARN, 'inputs stale: zero command, base stopped'
+        rejected = self._rejections.take_summary()
+        if rejected is not None:  # also while stale: the rejections may be why
+            level = WARN
+            message += '; ' + rejected
         rate = self.rate_check.rate
         if rate.disagrees:
             level = WARN

@@ -77,6 +77,7 @@ class Rejections:
     def __init__(self, counters):
         self._counters = counters
         self._since = {}
+        self._detail = {}   # the last rejection's explanation per topic and reason
 
     def reject(self, topic, verdict):
         """
@@ -100,6 +101,7 @@ class Rejections:
         self._counters.bump(f'{key}.{verdict.reason}')
         name = f'{topic} {verdict.reason}'
         self._since[name] = self._since.get(name, 0) + 1
+        self._detail[name] = verdict.detail
         return Log(WARN, f'{topic} rejected ({verdict.reason}): {verdict.detail}',
                    key + verdict.reason)
 
@@ -110,13 +112,15 @@ class Rejections:
         Returns
         -------
         str or None
-            ``'rejected <n> <topic> <reason>, ...'``, None when nothing was rejected.
+            ``'rejected <n> <topic> <reason> (<the last one's explanation>), ...'``, None when
+            nothing was rejected.
 
         """
         if not self._since:
             return None
-        text = 'rejected ' + ', '.join(f'{n} {k}' for k, n in sorted(self._since.items()))
-        self._since = {}
+        text = 'rejected ' + ', '.join(f'{n} {k} ({self._detail[k]})'
+                                       for k, n in sorted(self._since.items()))
+        self._since, self._detail = {}, {}
         return text
 
 
