@@ -244,3 +244,22 @@ def test_changing_gains_while_running_is_smooth(ctx):  # noqa: F811
         assert jump <= (normal if label == 'compensator' else 0.05), (label, jump, normal)
         assert first <= 0.05, (label, first)
         assert all(math.isfinite(v) and abs(v) <= 0.7 and abs(w) <= math.pi for v, w in new)
+
+
+def test_a_change_is_logged_with_its_values(nodes, monkeypatch):
+    """Every node logs what changed, with the new values (the generator logged nothing)."""
+    from rclpy.parameter import Parameter
+    changes = {'trajectory_generator': [Parameter('laps', value=2),
+                                        Parameter('start_delay', value=1.5)],
+               'kinematic_controller': [Parameter('tangent.zeta', value=0.9)],
+               'mrac_compensator': [Parameter('mode', value='fixed')],
+               'fake_kobuki': [Parameter('gyro_noise', value=0.003)]}
+    for name, change in changes.items():
+        node = nodes[name]
+        lines = []
+        logger = node.get_logger()
+        monkeypatch.setattr(type(logger), 'info', lambda self, msg, **kw: lines.append(msg))
+        assert all(r.successful for r in node.set_parameters(change)), name
+        # set_parameters applies (and logs) one at a time
+        assert lines == [f'parameters changed: {p.name} = {p.value!r}' for p in change], (
+            name, lines)

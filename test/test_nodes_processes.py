@@ -238,3 +238,18 @@ def test_a_refused_parameter_is_one_line_and_exit_1(tmp_path, node, args, expect
     lines = [ln for ln in p.stderr.splitlines() if ln.strip() and not ln.startswith('[')]
     assert p.returncode == 1 and 'Traceback' not in p.stderr, p.stderr
     assert len(lines) == 1 and expect in lines[0], p.stderr
+
+
+def test_arguments_before_ros_args_are_named_not_silently_dropped(tmp_path):
+    """``--params-file f.yaml`` without ``--ros-args``: rcl never reads it; the node says so."""
+    env = dict(os.environ, ROS_LOG_DIR=str(tmp_path), ROS_DOMAIN_ID='0',
+               ROS_AUTOMATIC_DISCOVERY_RANGE='OFF', PYTHONUNBUFFERED='1')
+    proc = subprocess.Popen([sys.executable, '-m', 'kobuki_mrac.nodes.mrac_compensator',
+                             '--params-file', 'mine.yaml'], env=env, stdin=subprocess.DEVNULL,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        line = proc.stderr.readline()  # the warning comes before the node starts
+    finally:
+        assert stop_process(proc, signal.SIGINT, 15.0) == 0
+    assert line.strip() == ('MracCompensatorNode: warning: ignoring --params-file mine.yaml '
+                            '(ROS arguments go after --ros-args)'), line

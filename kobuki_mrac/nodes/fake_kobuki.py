@@ -214,7 +214,7 @@ class FakeKobuki(Node):
         cfg = self.config = params.build_fake(self._params.values)
         self.base.theta = cfg.theta
         self.base.effects = cfg.effects
-        self.get_logger().info(f'parameters changed: {", ".join(sorted(names))}')
+        self.get_logger().info(f'parameters changed: {self._params.describe(names)}')
 
     # ------------------------------------------------------------------ stepping
 

@@ -144,7 +144,7 @@ class KinematicControllerNode(Node):
 
     def _apply(self, names):
         self.loop.reconfigure(params.build_kinematic(self._params.values))
-        self.get_logger().info(f'parameters changed: {", ".join(sorted(names))}')
+        self.get_logger().info(f'parameters changed: {self._params.describe(names)}')
 
     # ------------------------------------------------------------------ messages
 

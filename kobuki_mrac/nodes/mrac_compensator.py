@@ -213,7 +213,7 @@ class MracCompensatorNode(Node):
             self._watchdog.cancel()
             self.destroy_timer(self._watchdog)
             self._watchdog = self.create_timer(cfg.input_timeout / 4.0, self._on_watchdog)
-        self.get_logger().info(f'parameters changed: {", ".join(sorted(names))}')
+        self.get_logger().info(f'parameters changed: {self._params.describe(names)}')
 
     # ------------------------------------------------------------------ messages
 

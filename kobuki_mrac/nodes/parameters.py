@@ -207,6 +207,23 @@ class ParameterSet:
                             f'{bad[0]!r}')
         return None
 
+    def describe(self, names):
+        """
+        Return ``name = value`` of each of ``names``, sorted (the change a node logs).
+
+        Parameters
+        ----------
+        names : iterable of str
+            Declared parameter names.
+
+        Returns
+        -------
+        str
+            E.g. ``laps = 2, start_delay = 1.0``.
+
+        """
+        return ', '.join(f'{n} = {self.values[n]!r}' for n in sorted(names))
+
     def _on_set(self, params):
         proposed = dict(self.values)
         for p in params:

@@ -36,6 +36,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
+from rclpy.utilities import remove_ros_args
 
 from kobuki_mrac.app import telemetry
 from kobuki_mrac.nodes.parameters import PARAMETER_ERRORS
@@ -148,6 +149,11 @@ def run(node_class, args=None):
         print(f'{node_class.__name__}: cannot initialize ROS: '
               f'{" ".join(str(exc).split())}', file=sys.stderr)
         return 1
+    # rcl reads only what follows --ros-args: a `--params-file f.yaml` before it is ignored
+    stray = remove_ros_args(list(sys.argv if args is None else args))[1:]
+    if stray:
+        print(f'{node_class.__name__}: warning: ignoring {" ".join(stray)} (ROS arguments '
+              'go after --ros-args)', file=sys.stderr)
     stop = []
 
     def interrupt(signum, frame):

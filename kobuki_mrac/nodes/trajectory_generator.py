@@ -121,6 +121,7 @@ class TrajectoryGenerator(Node):
         sch.start_delay, sch.laps, sch.autostart = v['start_delay'], v['laps'], v['autostart']
         if 'laps' in names:
             self._publish_path()
+        self.get_logger().info(f'parameters changed: {self._params.describe(names)}')
 
     # ------------------------------------------------------------------ sampling
 
