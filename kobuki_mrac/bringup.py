@@ -232,7 +232,9 @@ def undeclared_lines(data, nodes):
     from kobuki_mrac.presets import file_parameters, unmatched_keys
     out = []
     if data and nodes:
-        stray = unmatched_keys(data, [n.get_name() for n in nodes], nodes[0].get_namespace())
+        # a preset's fake_kobuki section stays unused on a robot (--no-fake): not a typo
+        stray = unmatched_keys(data, [n.get_name() for n in nodes] + ['fake_kobuki'],
+                               nodes[0].get_namespace())
         if stray:
             out.append(f'{", ".join(map(str, stray))} names no node of the chain '
                        f'({", ".join(n.get_name() for n in nodes)}; ignored)')
@@ -368,7 +370,10 @@ def run(opts):
         rclpy.init(args=_ros_args(opts), context=context,
                    signal_handler_options=SignalHandlerOptions.NO)
     except RuntimeError as exc:  # rcl's RCLError: a params file or --remap rule it cannot parse
-        why = str(exc).splitlines()[0].split('. Error:')[0]
+        first = str(exc).splitlines()[0]
+        why = first.split('. Error:')[0]
+        if '. Error: ' in first:   # rcl's reason, without the C source locations
+            why += ': ' + first.split('. Error: ', 1)[1].split(', at /')[0]
         if opts.params_file and 'params file' in why:
             raise UserError(f'{opts.params_file}: ROS cannot read it: {why}') from None
         if opts.remap and 'remap' in why:

@@ -206,6 +206,8 @@ def _make_node(policy, recorder, odom_timeout, stamped, progress, context, sim_t
             self.planner = None
             self._tail_until = None
             self._last_rx = None
+            self._last_stamp = None
+            self.skipped = 0   # odometry samples not taken (bad or non-increasing stamps)
             self._next_progress = 0.0
             self._pub = self.create_publisher(TwistStamped if stamped else Twist, topics.CMD_VEL,
                                               qos.qos_for(qos.COMMAND))
@@ -245,6 +247,13 @@ def _make_node(policy, recorder, odom_timeout, stamped, progress, context, sim_t
             if not all(math.isfinite(z) for z in (f.x, f.y, f.yaw, f.v, f.w)):
                 self.stop('non-finite odometry')
                 return
+            if not f.valid_stamp or (self._last_stamp is not None
+                                     and f.stamp_ns <= self._last_stamp):
+                # unset (zero), invalid, repeated or older: not a sample of the run (a zero
+                # first stamp made every later one look like the end of the excitation)
+                self.skipped += 1
+                return
+            self._last_stamp = f.stamp_ns
             now = self.get_clock().now().nanoseconds
             t = f.stamp_ns * 1e-9
             if self.planner is None:

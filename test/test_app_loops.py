@@ -340,3 +340,18 @@ def test_kinematic_loop_stale_reference_gives_no_command_and_resumes():
     assert [g.key for g in lp.odometry(bad, 101 * PERIOD)] == ['odom_rejectednon_finite']
     assert 'rejected 1 odom non_finite' in lp.diagnostics()[1]
     assert 'rejected' not in lp.diagnostics()[1]
+
+
+def test_the_rejection_summary_stays_short():
+    """A storm of reasons with long frame ids: the diagnostics message stayed one line of 1590."""
+    from kobuki_mrac.app import guard
+    from kobuki_mrac.app.telemetry import Rejections
+    rej = Rejections(Counters())
+    for i, reason in enumerate((guard.WRONG_FRAME, guard.NON_FINITE, guard.BAD_STAMP,
+                                guard.FUTURE, guard.DUPLICATE)):
+        for _ in range(5 - i):
+            rej.reject('odom', guard.Verdict(False, reason, 'x' * 500))
+    text = rej.take_summary()
+    assert text.startswith('rejected 5 odom wrong_frame (' + 'x' * 57 + '...)'), text
+    assert text.endswith(', +2 more') and len(text) < 300, text
+    assert rej.take_summary() is None

@@ -68,6 +68,16 @@ def test_schedule_waits_for_the_clock_then_publishes_the_preview():
         t0 + n * PERIOD for n in range(6, 9)]  # a late tick: every sample once
 
 
+def test_schedule_publishes_nothing_while_the_clock_is_back_at_zero():
+    """A simulator reset to time 0 is a clock not set: a sample stamped 0 would be refused."""
+    sch = _schedule()
+    t0 = 10 ** 10
+    assert sch.anchor(t0) and sch.due(t0).samples
+    assert sch.due(0).samples == [] and sch.due(0).jump is None
+    due = sch.due(PERIOD)   # the clock runs again: re-anchored there, as after any jump back
+    assert due.jump is not None and due.samples[0][0] == PERIOD
+
+
 def test_schedule_laps_pause_reset_and_clock_jump():
     traj = Circle()
     sch = _schedule(laps=1, start_delay=1.0)

@@ -283,6 +283,8 @@ class ReferenceSchedule:
         grid = self.grid
         if not grid.anchored:
             return Due([])
+        if now_ns == 0:   # the clock went back to "not set" (a reset simulator): no sample
+            return Due([])
         jump = None
         if grid.jumped(now_ns, self.next_n,
                        self.preview_ns + CLOCK_JUMP_NS + grid.period_ns):

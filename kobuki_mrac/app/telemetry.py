@@ -63,6 +63,11 @@ class Log(NamedTuple):
     key: Optional[str] = None
 
 
+#: how many rejection reasons a diagnostics summary names, and how long each explanation may be
+SUMMARY_REASONS = 3
+SUMMARY_DETAIL = 60
+
+
 class Rejections:
     """
     Rejected inputs, counted per topic and reason, summarised once per diagnostics message.
@@ -112,16 +117,25 @@ class Rejections:
         Returns
         -------
         str or None
-            ``'rejected <n> <topic> <reason> (<the last one's explanation>), ...'``, None when
-            nothing was rejected.
+            ``'rejected <n> <topic> <reason> (<the last one's explanation>), ...'``, the most
+            frequent :data:`SUMMARY_REASONS` first (explanations clipped to
+            :data:`SUMMARY_DETAIL` characters; the counters hold every one), ``+<k> more``;
+            None when nothing was rejected.
 
         """
         if not self._since:
             return None
-        text = 'rejected ' + ', '.join(f'{n} {k} ({self._detail[k]})'
-                                       for k, n in sorted(self._since.items()))
+        items = sorted(self._since.items(), key=lambda kv: (-kv[1], kv[0]))
+        parts = []
+        for k, n in items[:SUMMARY_REASONS]:
+            detail = self._detail[k]
+            if len(detail) > SUMMARY_DETAIL:
+                detail = detail[:SUMMARY_DETAIL - 3] + '...'
+            parts.append(f'{n} {k} ({detail})')
+        if len(items) > SUMMARY_REASONS:
+            parts.append(f'+{len(items) - SUMMARY_REASONS} more')
         self._since, self._detail = {}, {}
-        return text
+        return 'rejected ' + ', '.join(parts)
 
 
 class RateWarning:

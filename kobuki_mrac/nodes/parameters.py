@@ -166,8 +166,8 @@ class ParameterSet:
                 if not isinstance(default[0], str):
                     default = [float(x) for x in default]
             p = self._node.declare_parameter(spec.name, default, _descriptor(spec))
-            if p.value is None:  # an empty list or a null in a params file: no type, no value
-                raise ValueError(f'{spec.name}: no value (an empty list or null?)')
+            if p.value is None:  # an empty list in a params file: no type, no value
+                raise ValueError(f'{spec.name}: no value (an empty list?)')
             self._specs[spec.name] = spec
             self.values[spec.name] = out[spec.name] = _plain(p.value)
         return out

@@ -134,7 +134,8 @@ def run(node_class, args=None):
     node_class : type
         The node class (constructed without arguments).
     args : list of str, optional
-        Command line (``--ros-args ...``); ``sys.argv`` when None.
+        Command line as ``sys.argv`` holds it, the program first (``[prog, '--ros-args',
+        ...]``); ``sys.argv`` when None.
 
     Returns
     -------

@@ -66,13 +66,17 @@ def terminate_as_interrupt():
     Returns
     -------
     callable
-        Puts the previous handler back (the command line's main calls it on the way out).
+        Puts the previous handler back (the command line's main calls it on the way out). A
+        handler installed from C that Python reports as ``SIG_DFL`` (rclpy.init's, when the
+        command line is called after it in one process) comes back as ``SIG_DFL``.
 
     """
     import signal
     import threading
     if threading.current_thread() is not threading.main_thread():
         return lambda: None   # signal handlers belong to the main thread
+    if signal.getsignal(signal.SIGTERM) is None:
+        return lambda: None   # a handler installed from C (rclpy.init's): it stays, unseen
     old = signal.signal(signal.SIGTERM, _raise_terminated)
     return lambda: signal.signal(signal.SIGTERM, old)
 
