@@ -75,6 +75,12 @@ def tracking_markdown(rows):
     return '\n'.join(parts)
 
 
+def _creep_text(integ):
+    """Return ``alpha a / b, tau c / d s`` of a creep's summary (``WheelIntegralFit.summary``)."""
+    return (f"alpha {integ['alpha'][0]:.3f} / {integ['alpha'][1]:.3f}, "
+            f"tau {integ['tau'][0]:.2f} / {integ['tau'][1]:.2f} s")
+
+
 def markdown_report(results):
     """
     Format the results as Markdown (the tables of ``bench.md``, also printed).
@@ -190,9 +196,7 @@ def markdown_report(results):
     if vel:
         parts.append('## Velocity tracking behind a velocity source (drop-in mode)\n')
         integ = vel.get('integral')
-        fit = ('' if not integ else
-               f" (here alpha {integ['alpha'][0]:.3f} / {integ['alpha'][1]:.3f}, tau "
-               f"{integ['tau'][0]:.2f} / {integ['tau'][1]:.2f} s)")
+        fit = f' (here {_creep_text(integ)})' if integ else ''
         parts.append('RMS of the measured minus the requested velocity (requested shifted by '
                      'the one-packet delay), compensator over pass-through, on the wheel-level '
                      'base with every Kobuki effect on: config/nav2.yaml with the dropin.yaml '
@@ -220,13 +224,11 @@ def markdown_report(results):
         parts.append('Odometry-tracking RMS and command variation on the wheel-level scenarios, '
                      "with and without the inverse of the wheel loops' creep (the compensator's "
                      '`integral.*`), identified once on a calibration run of the nominal '
-                     f"TurtleBot2 (alpha {integ['alpha'][0]:.3f} / {integ['alpha'][1]:.3f}, "
-                     f"tau {integ['tau'][0]:.2f} / {integ['tau'][1]:.2f} s) and kept for every "
-                     'scenario; then the robustness family (kobuki-eight with one property of '
-                     'the base changed at a time, the same inverse kept: wrong where the '
-                     "firmware's gains differ); variation as a ratio to the kinematic-only "
-                     'command. Reported, '
-                     'not judged.\n')
+                     f'TurtleBot2 ({_creep_text(integ)}) and kept for every scenario; then the '
+                     'robustness family (kobuki-eight with one property of the base changed at '
+                     "a time, the same inverse kept: wrong where the firmware's gains differ); "
+                     'variation as a ratio to the kinematic-only command. Reported, not '
+                     'judged.\n')
         parts.append(creep['markdown'])
     comp = results.get('compute')
     if comp:

@@ -27,7 +27,7 @@ them.
 from dataclasses import field
 from typing import NamedTuple
 
-__all__ = ['FieldDoc', 'documented', 'field_doc']
+__all__ = ['FieldDoc', 'documented', 'field_doc', 'number_pair']
 
 
 class FieldDoc(NamedTuple):
@@ -109,3 +109,32 @@ def field_doc(f):
     if doc is None:
         raise ValueError(f'field {f.name} has no documentation (make it with documented())')
     return doc
+
+
+def number_pair(val, name):
+    """
+    Return a field's value as two floats (a ``(v, w)`` pair of settings).
+
+    Parameters
+    ----------
+    val : sequence
+        Two numbers.
+    name : str
+        The field, for the message.
+
+    Returns
+    -------
+    tuple of float
+        ``(a, b)``.
+
+    Raises
+    ------
+    ValueError
+        Not two values convertible to float.
+
+    """
+    try:
+        a, b = (float(x) for x in val)
+    except (TypeError, ValueError):
+        raise ValueError(f'{name} needs two numbers, got {val!r}') from None
+    return a, b

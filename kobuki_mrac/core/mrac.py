@@ -58,7 +58,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from kobuki_mrac.core.fields import documented
+from kobuki_mrac.core.fields import documented, number_pair
 from kobuki_mrac.core.l1 import L1Gains, L1Law
 from kobuki_mrac.core.model import accel_limit, KobukiLimits, saturate, Theta, zoh_ideal_tuple
 from kobuki_mrac.core.rls import make_estimator, RlsGains
@@ -68,14 +68,6 @@ __all__ = ['MODES', 'MracGains', 'CompensatorOutput', 'MracCompensator', 'lyapun
            'PAPER_GAINS']
 
 MODES = ('mrac', 'fixed', 'kinematic', 'l1')
-
-
-def _pair(val, name):
-    try:
-        a, b = (float(x) for x in val)
-    except (TypeError, ValueError):
-        raise ValueError(f'{name} needs two numbers, got {val!r}') from None
-    return a, b
 
 
 @dataclass(frozen=True)
@@ -174,10 +166,10 @@ class MracGains:
         return self.a_m if self.b_m is None else self.b_m
 
     def __post_init__(self):
-        a_m = _pair(self.a_m, 'a_m')
+        a_m = number_pair(self.a_m, 'a_m')
         # b_m stays None when not given, so dataclasses.replace(g, a_m=...) keeps b_m = a_m
-        b_m = a_m if self.b_m is None else _pair(self.b_m, 'b_m')
-        q = _pair(self.q, 'q')
+        b_m = a_m if self.b_m is None else number_pair(self.b_m, 'b_m')
+        q = number_pair(self.q, 'q')
         object.__setattr__(self, 'a_m', a_m)
         if self.b_m is not None:
             object.__setattr__(self, 'b_m', b_m)

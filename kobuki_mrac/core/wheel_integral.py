@@ -52,7 +52,7 @@ import math
 
 import numpy as np
 
-from kobuki_mrac.core.fields import documented
+from kobuki_mrac.core.fields import documented, number_pair
 
 __all__ = ['WheelIntegral', 'IntegralInverse', 'fit_wheel_integral', 'WheelIntegralFit',
            'TAU_GRID', 'AT_REST']
@@ -63,12 +63,9 @@ AT_REST = (0.01, 0.02)
 
 
 def _pair(name, val, lo, hi, lo_open):
-    if isinstance(val, (str, bytes)):
+    if isinstance(val, (str, bytes)):   # a string would pass as its characters
         raise ValueError(f'{name} needs two numbers, got {val!r}')
-    try:
-        a, b = (float(x) for x in val)
-    except (TypeError, ValueError):
-        raise ValueError(f'{name} needs two numbers, got {val!r}') from None
+    a, b = number_pair(val, name)
     if any(isinstance(x, bool) for x in val):
         raise ValueError(f'{name} needs two numbers, got {val!r}')
     for x in (a, b):
@@ -293,15 +290,22 @@ def fit_wheel_integral(u, y, dt, delay=1, taus=TAU_GRID):
         On too few samples, non-finite data or a channel without excitation.
 
     """
-    if np.ndim(delay) > 0:
-        fits = [fit_wheel_integral(u, y, dt, int(d), taus) for d in delay]
-        if not fits:
-            raise ValueError('no delay candidate given')
-        return min(fits, key=lambda f: sum(f.rss) / f.samples)
     u = np.asarray(u, dtype=float)
     y = np.asarray(y, dtype=float)
     if u.ndim != 2 or u.shape[1] != 2 or y.shape != u.shape:
         raise ValueError('u and y must be arrays of shape (n, 2)')
+    # the lags of the commands do not depend on the delay: computed once for every candidate
+    lags = {}
+    if np.ndim(delay) > 0:
+        fits = [_fit_delay(u, y, dt, d, taus, lags) for d in delay]
+        if not fits:
+            raise ValueError('no delay candidate given')
+        return min(fits, key=lambda f: sum(f.rss) / f.samples)
+    return _fit_delay(u, y, dt, delay, taus, lags)
+
+
+def _fit_delay(u, y, dt, delay, taus, lags):
+    """Return :func:`fit_wheel_integral` for one delay; ``lags`` caches ``(ch, tau) -> z``."""
     d = int(delay)
     if d < 0 or d != delay:
         raise ValueError(f'delay must be an integer >= 0, got {delay!r}')
@@ -318,7 +322,9 @@ def fit_wheel_integral(u, y, dt, delay=1, taus=TAU_GRID):
             raise ValueError(f'channel {"vw"[ch]} is not excited (constant command)')
         best = None
         for tau in taus:
-            z = _lag(uc, float(tau), dt)
+            z = lags.get((ch, tau))
+            if z is None:
+                z = lags[(ch, tau)] = _lag(uc, float(tau), dt)
             x = np.column_stack([yc[k0 - 1:n - 1], uc[k0 - 1 - d:n - 1 - d],
                                  z[k0 - 1 - d:n - 1 - d]])
             target = yc[k0:]
