@@ -94,6 +94,7 @@
       normalize: true
       q: [1.0, 1.0]
       sigma: 0.2
+      unit_dc_gain: true
     integral:  # the inverse of the wheel loops' creep (kobuki_mrac/core/wheel_integral.py): off
       alpha: [1.0, 1.0]  # 1: none (config/nav2.yaml and calibrate's params.yaml set it)
       tau: [1.25, 1.25]  # [s]

@@ -41,6 +41,7 @@
       feedforward: 0.0  # none: it would differentiate the request held between samples
       gamma: [5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0]
       handoff: 1.5  # [s] the steady correction handed to the firmware's integral (its creep)
+      unit_dc_gain: false  # the hand-off above holds the steady state instead
       sigma: 0.5
     rls:
       delay_max: 3  # the delay is identified online among 0..3 packets

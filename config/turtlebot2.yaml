@@ -90,12 +90,13 @@
       feedforward: 0.909  # (1 + exp(-a_m dt)) / 2: encoder means lag half a period
       freeze_on_saturation: true
       handoff: 0.0  # off: the paired mode tracks its own trajectory
-      # the default: on the wheel plant's robustness family 10 chatters with a 40 ms speed filter
+      # the default: with the plain law (unit_dc_gain false) 10 chattered with a 40 ms speed filter
       gamma: [5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0]
       indirect: true
       normalize: true
       q: [1.0, 1.0]
       sigma: 0.5  # more leakage
+      unit_dc_gain: true  # the firmware PID's integral holds the steady state
     integral:  # the inverse of the wheel loops' creep (kobuki_mrac/core/wheel_integral.py): off
       alpha: [1.0, 1.0]  # 1: none (config/nav2.yaml and calibrate's params.yaml set it)
       tau: [1.25, 1.25]  # [s]

@@ -22,7 +22,9 @@ take other paths of the wheel plant (blocked, lifted, battery ramp, floor change
 keeps, per case, the SHA-256 of the trace's bytes (``float64``, row-major) and every 250th
 row, so that a mismatch says where the traces part. Run ``python test/_sim_golden.py`` to
 rewrite it; the file was recorded from the simulator before it was made faster (main at
-229f3b2), which must not change one bit of a trace.
+229f3b2), which must not change one bit of a trace. The MRAC cases were recorded again when
+the law took the base's DC gain as one (``MracGains.unit_dc_gain``); the others kept their
+digests.
 """
 
 import hashlib

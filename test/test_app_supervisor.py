@@ -491,7 +491,8 @@ def test_healthy_default_run_never_falls_back():
     Check 30 s of kobuki-eight with the robot defaults: no fallback, tracking intact.
 
     n_fallbacks 0 and no fallback state among the events (the only change is the end of the
-    warm-up, measured at 3.98 s); odometry RMS on [20, 30] s measured 4.2 mm, asserted < 7 mm;
+    warm-up, measured at 3.98 s); odometry RMS on [20, 30] s measured 7.15 mm (6.50 before the
+    law took unit DC gain, whose cost on the figure eight this is), asserted < 11 mm (1.5 x);
     the evidence stayed far from its thresholds (measured on this run: variation ratio <= 14.2
     of 40, prediction RMS <= 0.050 m/s and 0.081 rad/s, saturation 1 %).
     """
@@ -499,7 +500,7 @@ def test_healthy_default_run_never_falls_back():
     meta = tr.meta['supervisor']
     assert meta['n_fallbacks'] == 0
     assert all(state in ('adaptive', 'warmup') for _, state, _ in meta['events'])
-    assert _rms_odom(tr, 20.0, 30.0) < 0.007
+    assert _rms_odom(tr, 20.0, 30.0) < 0.011
     assert _commands_ok(tr)
 
 

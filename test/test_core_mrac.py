@@ -25,7 +25,7 @@ import pytest
 
 from kobuki_mrac.core.model import (ideal_controller_params_zoh, KobukiLimits, rk4_step,
                                     Theta, theta_set, velocity_dynamics)
-from kobuki_mrac.core.mrac import lyapunov_p, MODES, MracCompensator, MracGains
+from kobuki_mrac.core.mrac import ideal_law, lyapunov_p, MODES, MracCompensator, MracGains
 
 DT = 0.02
 KOBUKI = theta_set('kobuki_nominal')
@@ -117,9 +117,11 @@ def test_fixed_mode_with_exact_model_follows_the_reference_model(theta):
     Sampled-data matching is exact for a symmetric base (ideal_controller_params_zoh), with the
     feedforward included in both the command and the model: |x - x_m| stays at RK4 rounding
     (10 substeps of 2 ms on tau >= 0.15 s: ~1e-9), 1e-6 asserted. Unlimited, so nothing
-    saturates.
+    saturates. The paper's law (``unit_dc_gain`` False): the second theta has DC gains 1/1.2
+    and 1/0.8, which the default law leaves to the base's integral.
     """
-    comp = MracCompensator(theta, 'fixed', limits=KobukiLimits.unlimited())
+    comp = MracCompensator(theta, 'fixed', gains=MracGains(unit_dc_gain=False),
+                           limits=KobukiLimits.unlimited())
     rows = _closed_loop(comp, theta, 1000, x0=(0.1, -0.2))
     np.testing.assert_allclose(rows[:, 0:2], rows[:, 2:4], atol=1e-6)
 
@@ -145,8 +147,7 @@ def test_mrac_adapts_and_beats_fixed_on_a_wrong_model():
             assert abs(est.theta2 - KOBUKI.theta2) < 0.02 * KOBUKI.theta2
             # theta_c = theta_c^0(theta_hat, w) + delta, both as updated within this step
             o = comp.update(40.0, rows[-1, :2], rows[-1, 6:8])
-            tc0 = ideal_controller_params_zoh(comp.rls.theta, comp.gains.a_m, comp.gains.b_m_eff,
-                                              rows[-1, 1], DT)
+            tc0 = np.asarray(ideal_law(comp.rls.theta_tuple, comp.gains, rows[-1, 1], DT)[0])
             np.testing.assert_allclose(o.theta_c, tc0 + np.asarray(comp.delta), atol=1e-12)
     assert rms['fixed'] > 1e-3
     assert rms['mrac'] < 0.1 * rms['fixed']

@@ -154,8 +154,9 @@ def test_the_inverse_behind_the_paired_chain():
     The bench's creep section on kobuki-eight: the inverse takes most of the kinematic error.
 
     Measured (seed 0, the creep identified on the nominal base's calibration run): odometry RMS
-    kinematic only 23.35 mm, behind the inverse 3.39 mm; the MRAC 6.73 mm, behind the inverse
-    4.59 mm; command variation behind the inverse 1.01 / 1.00 of the kinematic-only command's.
+    kinematic only 23.35 mm, behind the inverse 3.39 mm; the MRAC 7.05 mm (6.73 before its law
+    took unit DC gain), behind the inverse 4.14 mm (4.59); command variation behind the inverse
+    1.01 / 1.00 of the kinematic-only command's.
     Bounds: a 2x regression of either inverse row fails.
     """
     from kobuki_mrac.bench.creep import run_creep
@@ -163,9 +164,9 @@ def test_the_inverse_behind_the_paired_chain():
     row = res['rows'][0]
     rms = {k: v['rms'] * 1e3 for k, v in row.items() if k != 'scenario'}
     assert rms['kinematic'] == pytest.approx(23.35, abs=0.05)  # the baseline: unchanged
-    assert rms['mrac'] == pytest.approx(6.73, abs=0.05)
+    assert rms['mrac'] == pytest.approx(7.05, abs=0.05)
     assert rms['kinematic_inverse'] < 2.0 * 3.39
-    assert rms['mrac_inverse'] < min(2.0 * 4.59, rms['mrac'])
+    assert rms['mrac_inverse'] < min(2.0 * 4.14, rms['mrac'])
     inv, base = row['kinematic_inverse'], row['kinematic']
     assert inv['tv_v'] / base['tv_v'] < 1.5 and inv['tv_w'] / base['tv_w'] < 1.5
     assert res['markdown'].count('\n') == 3 and '`kobuki-eight`' in res['markdown']

@@ -110,24 +110,46 @@ def test_the_steady_correction_is_handed_off_to_the_base():
     """
     With a constant request and measurement the correction u - u_c decays as exp(-t / handoff).
 
-    The fixed law on theta4 = 1.15 (the first-order fit of the wheel plant's fast part) asks a
-    static 15 % more than the request; handed off, the base's integral takes it over.
+    The plain fixed law (``unit_dc_gain`` False, as config/nav2.yaml runs it) on theta4 = 1.15
+    (the first-order fit of the wheel plant's fast part) asks a static 15 % more than the
+    request; handed off, the base's integral takes it over.
     """
     theta = KOBUKI.replace(theta4=1.15, theta6=1.15)
     x, u_c = (0.25, 0.8), (0.3, 1.0)
-    static = _steps(MracCompensator(theta, 'fixed', MracGains(feedforward=0.0), limits=LIM),
-                    300, x, u_c)
+    plain = MracGains(feedforward=0.0, unit_dc_gain=False)
+    static = _steps(MracCompensator(theta, 'fixed', plain, limits=LIM), 300, x, u_c)
     c0 = (static[0].v_cmd - u_c[0], static[0].w_cmd - u_c[1])
     assert c0[0] > 0.01 and c0[1] > 0.01
     assert all(o.v_cmd - u_c[0] == pytest.approx(c0[0]) for o in static)  # static
     tau = 1.5
-    comp = MracCompensator(theta, 'fixed', MracGains(feedforward=0.0, handoff=tau), limits=LIM)
+    comp = MracCompensator(theta, 'fixed', MracGains(feedforward=0.0, handoff=tau,
+                                                     unit_dc_gain=False), limits=LIM)
     a = math.exp(-0.02 / tau)
     for k, o in enumerate(_steps(comp, 300, x, u_c)):
         assert o.v_cmd - u_c[0] == pytest.approx(c0[0] * a ** k, rel=1e-9, abs=1e-15)
         assert o.w_cmd - u_c[1] == pytest.approx(c0[1] * a ** k, rel=1e-9, abs=1e-15)
     comp.resume(x)  # the hand-off restarts with the model
     assert comp.update(6.0, x, u_c).v_cmd - u_c[0] == pytest.approx(c0[0])
+
+
+def test_the_handoff_winds_nothing_up_while_the_command_is_at_its_limit():
+    """
+    A stall: the base does not move while the request stays at the limit, then it is free.
+
+    The hand-off's low-pass takes the correction that was sent (back-calculation). Fed the
+    law's unlimited correction instead, it had grown to what the velocity feedback asks of a
+    blocked base (the limit is 0.7 m/s) and, once the wheels turned again, subtracted it: the
+    command went to -0.7 m/s, full speed backwards (measured on fault-stall: 8 s of it). Now
+    the first command after the release stays at the limit, forwards, and the correction
+    decays from there.
+    """
+    theta = KOBUKI.replace(theta4=1.15, theta6=1.15)
+    comp = MracCompensator(theta, 'fixed', MracGains(feedforward=0.0, handoff=1.5,
+                                                     unit_dc_gain=False), limits=LIM)
+    blocked = _steps(comp, 100, (0.0, 0.0), (0.7, 0.0))  # 2 s at the limit, wheels blocked
+    assert all(o.v_cmd == pytest.approx(0.7) for o in blocked)
+    free = _steps(comp, 50, (0.7, 0.0), (0.7, 0.0))
+    assert min(o.v_cmd for o in free) >= 0.7 * 0.99, min(o.v_cmd for o in free)
 
 
 @pytest.mark.parametrize('bad', [-0.1, math.nan, math.inf, 'x'])

@@ -35,8 +35,8 @@ import numpy as np
 import pytest
 
 from kobuki_mrac.app.simulation import simulate_supervised
-from kobuki_mrac.core.model import KobukiLimits, zoh_ideal_tuple
-from kobuki_mrac.core.mrac import MracGains
+from kobuki_mrac.core.model import KobukiLimits
+from kobuki_mrac.core.mrac import ideal_law, MracGains
 from kobuki_mrac.core.scenarios import FAULT_SCENARIOS, get_scenario
 from kobuki_mrac.core.sim import SimConfig
 
@@ -150,13 +150,14 @@ def test_no_adaptation_windup(name):
     (from the supervisor's events): |delta_i| <= delta_max_i for m2, m3, l2, l3; for the
     pairs (m1, l1), (m4, l4) the l >= 0 projection moves l into m, so |d(m - l)| <=
     delta_max_m + delta_max_l and l >= 0. Asserted tighter: every component within 0.6 of
-    its box (measured max |delta| 0.21 of 1 on m3/l3, 1.01 of 2 on l4 in fault-stall, <= 0.66
-    elsewhere; a correction driven to its box by wind-up would fail).
+    its box (measured, with the unit-DC-gain law, at most 0.27 of the box, on l3 / l4; with
+    the plain law 1.01 of 2 on l4 in fault-stall; a correction driven to its box by wind-up
+    would fail).
 
     Estimates back in a plausible range: over [55, 60] s each time constant within [0.5, 2]
     x its median over the pre-fault interval, each DC gain within 15 % (measured ratios: tau
-    0.61-1.08, gains 0.91-1.02; fault-stall's tau went to the 5 s bound during the stall and
-    came back to 0.61-0.77 x). The plant after each fault is the pre-fault one (stall, lift,
+    0.65-1.20, gains 0.87-1.02, the 0.87 fault-battery's w channel at 13.2 V; fault-stall's
+    tau came back to 0.82-1.05 x). The plant after each fault is the pre-fault one (stall, lift,
     payload off) or close to it (hard floor vs carpet, a 13.2 V battery with the PID
     compensating): a factor 2 on a time constant is what a wind-up would not respect.
     """
@@ -170,8 +171,7 @@ def test_no_adaptation_windup(name):
     dm = np.array(mg.delta_max)
     worst = np.zeros(8)
     for k in rows:
-        ideal = np.array(zoh_ideal_tuple(tuple(th[k]), mg.a_m, mg.b_m_eff, tr['w_odom'][k],
-                                         dt)[0])
+        ideal = np.array(ideal_law(tuple(th[k]), mg, tr['w_odom'][k], dt)[0])
         d = c[k] - ideal
         dml = ((c[k][0] - c[k][4]) - (ideal[0] - ideal[4]),
                (c[k][3] - c[k][7]) - (ideal[3] - ideal[7]))
@@ -199,13 +199,11 @@ def test_tracking_is_back_within_5_s(name, controller):
     Check that from the fault end + 5 s on the odometry error stays below 2 x pre-fault level.
 
     Measured recovery times (error below the threshold for good, after the fault end), mrac /
-    kinematic: fault-stall 5.30 / 2.30 s, fault-lift 0 / 0 s, fault-floor 0 / 0 s,
+    kinematic: fault-stall 2.64 / 2.30 s, fault-lift 0 / 0 s, fault-floor 0 / 0 s,
     fault-payload 0 / 0 s (the error never leaves twice the healthy level); fault-battery's
-    ramp spans the run, so its check is on [20, 60] s (max 10.0 / 38.5 mm against thresholds
-    of 14.4 / 66.5 mm). The mrac recovery from the stall misses the 5 s: the error is 3.5 mm at
-    31.5 s, then the supervisor's return to the adaptive law at 31.56 s (the estimator
-    restarted) kicks the command from 0.33 to 0.67 m/s and the error to 31 mm at 32.0 s; the
-    kinematic loop is back in 2.3 s.
+    ramp spans the run, so its check is on [20, 60] s (max 15.5 / 38.5 mm, each below twice
+    its pre-fault maximum). With the plain law the mrac recovery from the stall took 5.30 s
+    (the supervisor's return to the adaptive law kicked the command from 0.33 to 0.67 m/s).
     """
     tr = _run(name, controller)
     err = _odom_error(tr)

@@ -35,8 +35,7 @@ import pytest
 from test_nodes_ros import ctx  # noqa: F401 (the fixture: an rclpy context of its own)
 
 from kobuki_mrac.core.base import BaseEffects, StepDisturbance
-from kobuki_mrac.core.model import zoh_ideal_tuple
-from kobuki_mrac.core.mrac import MracGains
+from kobuki_mrac.core.mrac import ideal_law, MracGains
 from kobuki_mrac.core.rls import RlsGains
 from kobuki_mrac.core.scenarios import get_scenario
 from kobuki_mrac.core.sim import SimConfig, simulate
@@ -98,7 +97,6 @@ def test_one_hour_core_soak_stays_in_the_projection_sets():
     assert _projection_violations(theta_hat, rls) == 0
     # delta = theta_c - theta_c^0(theta_hat, measured w): inside the projection box every period
     dt = sc.dt
-    a_m, b_m = mg.a_m, mg.b_m_eff
     w_odom = trace['w_odom']
     worst = np.zeros(8)
     # the projection onto l1, l4 >= 0 (no positive velocity feedback) moves theta_c off
@@ -108,7 +106,7 @@ def test_one_hour_core_soak_stays_in_the_projection_sets():
     assert free.mean() > 0.1, free.mean()  # measured 0.22 (on the circle the base is faster
     # than the reference model: the projection acts most of the time)
     for k in np.nonzero(free)[0]:
-        c0 = zoh_ideal_tuple(tuple(theta_hat[k]), a_m, b_m, w_odom[k], dt)[0]
+        c0 = ideal_law(tuple(theta_hat[k]), mg, w_odom[k], dt)[0]
         worst = np.maximum(worst, np.abs(theta_c[k] - c0))
     assert (worst <= np.asarray(mg.delta_max) + 1e-9).all(), (worst, mg.delta_max)
     print('core soak: largest |delta| / delta_max per parameter',

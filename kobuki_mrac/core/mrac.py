@@ -64,8 +64,8 @@ from kobuki_mrac.core.model import accel_limit, KobukiLimits, saturate, Theta, z
 from kobuki_mrac.core.rls import make_estimator, RlsGains
 from kobuki_mrac.core.wheel_integral import IntegralInverse
 
-__all__ = ['MODES', 'MracGains', 'CompensatorOutput', 'MracCompensator', 'lyapunov_p',
-           'PAPER_GAINS']
+__all__ = ['MODES', 'MracGains', 'CompensatorOutput', 'MracCompensator', 'ideal_law',
+           'lyapunov_p', 'PAPER_GAINS']
 
 MODES = ('mrac', 'fixed', 'kinematic', 'l1')
 
@@ -90,11 +90,13 @@ class MracGains:
         Adaptation gains, the diagonal of ``Gamma`` (8 values, >= 0). Default 5: on the
         wheel plant's robustness family (delay 0-3 packets, wheel PID gains x0.5-x1.5, the
         speed filter 0-40 ms, friction x0-x3, payload 0-5 kg; RLS ``coupling_max`` 0.1) the
-        40 ms speed filter is the first member to chatter: command variation 1.2 x the
-        kinematic-only command's at 5, 1.3 at 7, up to 2.0 at 8.5 and 4.1 at 10 (the bench's
-        limit is 3), so 5 keeps a margin of about 2 on the gain; it costs tracking (kobuki-eight
-        6.7 mm at 5, 4.6 mm at 10, kinematic only 23 mm). The paper preset uses 1000 (its 3 s
-        disturbance band on its own model).
+        40 ms speed filter was the first member to chatter with the plain law (``unit_dc_gain``
+        False): command variation 1.2 x the kinematic-only command's at 5, 1.3 at 7, up to 2.0
+        at 8.5 and 4.1 at 10 (the bench's limit is 3), so 5 kept a margin of about 2 on the
+        gain. With the unit-DC-gain law that member stays at 1.45, 1.50, 1.55 and 1.89 x
+        (kobuki-eight 7.05, 5.87, 5.28, 4.80 mm; kinematic only 23 mm): the margin is larger,
+        and the default stays 5 until a higher gain has been through the whole bench. The
+        paper preset uses 1000 (its 3 s disturbance band on its own model).
     sigma : float
         Leakage rate of ``delta`` [1/s], >= 0.
     dead_zone : float
@@ -125,6 +127,17 @@ class MracGains:
         ``1 / theta4`` about 0.87), so a static correction overdrives the base by ``theta4``
         once the integral has caught up (the fixed law with the identified theta, behind a
         velocity source: 2.1 x the pass-through's error on ramps).
+    unit_dc_gain : bool
+        The base's own wheel loops have integral action (a Kobuki's firmware PID): in steady
+        state they reach the commanded velocity whatever the load, so the law leaves the steady
+        state to them (:func:`ideal_law`): its velocity feedback ``l`` and feedforward from the
+        estimate, its couplings dropped (``theta3 = theta5 = 0``) and ``m = (1 + l) b_m /
+        a_m``, so that ``u = u_c`` in steady state instead of ``theta4 u_c``. True by default
+        (the robot): a first-order fit of the wheel loops puts their fast part into ``1 /
+        theta4`` (about 0.87) and, on a path that excites little (a circle), the couplings at
+        their bounds, and the law's static inverse of that fought the firmware's integral
+        (``kobuki-circle`` on the wheel plant: 2.18 mm RMS against 0.60 kinematic only; 0.07
+        with it). False for a base without integral action (the paper's Pioneer model).
 
     """
 
@@ -159,6 +172,9 @@ class MracGains:
         0.0, 'Time constant of the hand-off of the steady correction to the firmware '
         'wheel integral (a high-pass on u_ref - u_c) [s]; 0: off.', unit='s', lo=0.0,
         hi=100.0)
+    unit_dc_gain: bool = documented(
+        True, 'The base has integral action (the firmware PID): the law leaves the steady '
+        'state to it (u = u_c in steady state, no coupling cancellation).')
 
     @property
     def b_m_eff(self):
@@ -196,14 +212,49 @@ class MracGains:
             if not isinstance(val, (int, float)) or not math.isfinite(val) or val < 0.0:
                 raise ValueError(f'{name} must be finite and >= 0, got {val!r}')
         for f in fields(self):
-            if f.name in ('normalize', 'indirect', 'freeze_on_saturation'):
+            if f.name in ('normalize', 'indirect', 'freeze_on_saturation', 'unit_dc_gain'):
                 if not isinstance(getattr(self, f.name), bool):
                     raise ValueError(f'{f.name} must be a bool')
 
 
 #: the paper reproduction's gains (section 5 on the Pioneer's theta model, no delay): fast
 #: reference model and high adaptation gain. Not for a robot: on the wheel plant they chatter.
-PAPER_GAINS = MracGains(a_m=(20.0, 20.0), gamma=(1000.0,) * 8)
+PAPER_GAINS = MracGains(a_m=(20.0, 20.0), gamma=(1000.0,) * 8, unit_dc_gain=False)
+
+
+def ideal_law(th, gains, w, dt):
+    """
+    Return the certainty-equivalence parameters of the law for an estimate.
+
+    Parameters
+    ----------
+    th : tuple of float
+        ``(theta1, ..., theta6)``, the estimate (or the fixed model).
+    gains : MracGains
+        Reference model; with ``unit_dc_gain`` (see :class:`MracGains`) the law of a base with
+        integral action: the velocity feedback ``l`` and the feedforward's ``beta`` of the
+        estimate without its couplings (``theta3 = theta5 = 0``), and ``m = (1 + l) b_m /
+        a_m``, so that on a base of unit DC gain the steady state is the reference model's
+        (``u = x = b_m / a_m u_c``; for an estimate with ``theta4 = theta6 = 1`` the law is
+        the plain one).
+    w : float
+        Measured angular velocity [rad/s] (the coupling terms' operating point).
+    dt : float
+        Control period [s].
+
+    Returns
+    -------
+    tuple
+        ``(theta_c, beta1, beta2)`` as :func:`kobuki_mrac.core.model.zoh_ideal_tuple` returns.
+
+    """
+    if not gains.unit_dc_gain:
+        return zoh_ideal_tuple(th, gains.a_m, gains.b_m_eff, w, dt)
+    (a1, a2), (b1, b2) = gains.a_m, gains.b_m_eff
+    tc, beta1, beta2 = zoh_ideal_tuple((th[0], th[1], 0.0, th[3], 0.0, th[5]), gains.a_m,
+                                       gains.b_m_eff, 0.0, dt)
+    _, m2, m3, _, l1, l2, l3, l4 = tc
+    return ((1.0 + l1) * b1 / a1, m2, m3, (1.0 + l4) * b2 / a2, l1, l2, l3, l4), beta1, beta2
 
 
 def lyapunov_p(a_m, q):
@@ -634,7 +685,7 @@ class MracCompensator:
                     u2 = 0.0
                     self.l1.eta[1] = 0.0
         else:
-            theta_c, beta1, beta2 = zoh_ideal_tuple(th, g.a_m, g.b_m_eff, w, self.dt)
+            theta_c, beta1, beta2 = ideal_law(th, g, w, self.dt)
         if passing:
             u1, u2 = vc, wc
         elif not l1_law:
@@ -653,12 +704,9 @@ class MracCompensator:
             d1, d2 = self.rls.offset if direct else (0.0, 0.0)
             u1 = m1 * vc + m2 * wc - l1 * v - l2 * w + c1 * du1 / beta1 - d1
             u2 = m3 * vc + m4 * wc - l3 * v - l4 * w + c2 * du2 / beta2 - d2
-            if self._handoff is not None:
-                a, lp = self._handoff, self._handoff_lp
-                k1, k2 = u1 - vc, u2 - wc
-                u1, u2 = vc + k1 - lp[0], wc + k2 - lp[1]
-                lp[0] = a * lp[0] + (1.0 - a) * k1
-                lp[1] = a * lp[1] + (1.0 - a) * k2
+            if self._handoff is not None:  # the low-pass advances below, on what was sent
+                lp = self._handoff_lp
+                u1, u2 = u1 - lp[0], u2 - lp[1]
             if self.hold_unrequested:  # no drive on a channel nobody asked to move
                 if vc == 0.0:
                     u1 = 0.0
@@ -688,6 +736,13 @@ class MracCompensator:
             s1, s2 = inv.effective(sent)
             u1, u2 = ue1, ue2
             inv.advance(sent)
+        if self._handoff is not None and not passing and not l1_law:
+            # the hand-off's low-pass of the correction, fed with the correction the base got
+            # (back-calculation: what the limits cut is not handed over, so a stall, whose
+            # commands stay at the limits, winds nothing up): unsaturated, s - u_c + lp = k
+            a, lp = self._handoff, self._handoff_lp
+            lp[0] = a * lp[0] + (1.0 - a) * (s1 - vc + lp[0])
+            lp[1] = a * lp[1] + (1.0 - a) * (s2 - wc + lp[1])
         # reference model, exact over the period, hedged by what the limits removed: the
         # command cut by (s - u) moves the plant by beta (s - u) less at the next sample
         if passing:

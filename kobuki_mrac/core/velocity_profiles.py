@@ -621,7 +621,9 @@ def dropin_gains():
       1.12 against 0.87 / 0.68;
     - the hand-off of the steady correction to the firmware's integral after 1.5 s (the wheel
       plant's creep from 80 % to 100 % of a step: about 1.4 s): with all the drop-in rules,
-      0.81 / 0.56 against 0.87 / 0.68 without it.
+      0.81 / 0.56 against 0.87 / 0.68 without it; the law keeps the estimated DC gain
+      (``unit_dc_gain`` False: the hand-off holds the steady state instead; both together,
+      0.90 / 0.63).
 
     On the theta model (no wheel integral, couplings no wheel loop rejects) both cost: see
     ``test/test_velocity_profiles.py``. A test checks that the preset and these agree.
@@ -633,7 +635,7 @@ def dropin_gains():
 
     """
     gains = MracGains(a_m=(10.0, 10.0), dead_zone=0.005, sigma=0.5, feedforward=0.0,
-                      handoff=1.5)
+                      handoff=1.5, unit_dc_gain=False)
     rls = RlsGains(error_dead_zone=(0.005, 0.01))
     return gains, rls
 
