@@ -22,7 +22,9 @@ coupling_max`` (likewise theta2, theta6, theta5). ``theta_c = theta_c^0(theta_ha
 from ``ideal_controller_params_zoh``: ``m1 = (1 - phi) (b_m / a_m) / beta``, ``l1 = (alpha -
 phi) / beta``, ``beta = (1 - alpha) gain``; over the projected set ``alpha`` is in
 ``[exp(-dt / tau_min), exp(-dt / tau_max)]`` and ``gain >= gain_min``, so ``beta >= beta_min
-= (1 - exp(-dt / tau_max)) gain_min``; ``l2 = theta3 w``, ``l3 = -theta5 w``.
+= (1 - exp(-dt / tau_max)) gain_min``; ``l2 = theta3 w``, ``l3 = -theta5 w``. With
+``unit_dc_gain`` (``mrac.ideal_law``) ``m1 = (1 + l1) b_m / a_m`` and ``l2 = l3 = 0``: with
+``b_m = a_m`` ``m1 - l1 = 1``, which the plain law's bounds on ``m`` and ``l`` contain.
 """
 
 import math

@@ -120,11 +120,12 @@ def test_kobuki_eight_wheel_plant_mrac_beats_kinematic_without_chatter():
     """
     Check kobuki-eight on the wheel plant, every Kobuki effect on, [20, 60] s.
 
-    The plant is not the controller's model. Odometry-tracking RMS measured: MRAC 6.7 mm
-    (gamma 5, coupling_max 0.1), kinematic only 23.4 mm (0.29 x); asserted MRAC <= 0.5 x
-    kinematic and <= 10 mm (1.5 x the measured value: a 2x regression fails). The MRAC's
-    commands vary at most 3 x the kinematic-only command's (measured 1.16 x in v, 1.08 x in
-    w), stay inside KobukiLimits(), and the supervisor never falls back.
+    The plant is not the controller's model. Odometry-tracking RMS measured: MRAC 7.05 mm
+    (gamma 5, coupling_max 0.1, unit_dc_gain; 6.7 with the plain law), kinematic only 23.4 mm
+    (0.30 x); asserted MRAC <= 0.5 x kinematic and <= 10 mm (1.4 x the measured value: a 2x
+    regression fails). The MRAC's commands vary at most 3 x the kinematic-only command's
+    (measured 1.08 x in v, 1.09 x in w), stay inside KobukiLimits(), and the supervisor never
+    falls back.
     """
     mrac, kin = _rms('kobuki-eight'), _rms('kobuki-eight', 'kinematic')
     assert mrac <= 0.5 * kin
@@ -181,15 +182,15 @@ def test_kobuki_circle_ten_minutes_bounded():
     Check the 10 min non-exciting circle on the wheel plant: bounded estimates and parameters.
 
     Bounds from the defaults (see _mrac_bounds): theta_hat inside the RLS projection set,
-    theta_c inside the set the projections imply. Odometry RMS on [20, 600] s measured 2.18 mm
-    (gamma 5, coupling_max 0.1; kinematic only 0.60 mm: a miss the bench reports), asserted
-    with a 1.5 x margin, <= 3.3 mm (the true pose drifts with the gyro bias: 0.34 m RMS over 10
-    minutes).
+    theta_c inside the set the projections imply. Odometry RMS on [20, 600] s measured 0.074 mm
+    (gamma 5, coupling_max 0.1, unit_dc_gain; kinematic only 0.60 mm; 2.18 mm with the plain
+    law), asserted with a 1.5 x margin, <= 0.11 mm (the true pose drifts with the gyro bias:
+    0.35 m RMS over 10 minutes).
     """
     tr = _run('kobuki-circle')
     c = _check_bounded(tr)
     assert np.max(np.abs(c)) < 10.0
-    assert tracking_metrics(tr, (20.0, 600.0))['rms_position_odom'] <= 0.0033
+    assert tracking_metrics(tr, (20.0, 600.0))['rms_position_odom'] <= 0.00011
 
 
 def test_kobuki_circle_with_measurement_noise_bounded():

@@ -126,6 +126,48 @@ def test_fixed_mode_with_exact_model_follows_the_reference_model(theta):
     np.testing.assert_allclose(rows[:, 0:2], rows[:, 2:4], atol=1e-6)
 
 
+def test_unit_dc_gain_law_leaves_the_steady_state_to_the_base():
+    """
+    Check ideal_law: on a base of unit DC gain the fixed law's steady state is u = x = u_c.
+
+    The law's model (theta4 = theta6 = 1.15 and couplings 0.05, 0.03, as a first-order fit of a
+    PID-closed wheel loop gives) is not the base (KOBUKI: unit DC gain, no coupling). With
+    unit_dc_gain the command settles on u_c (1e-9 after 20 s; the 0.25 s base settles to
+    rounding), with the plain law 2.6 % above it (its static inverse theta4 = 1.15, less what
+    its velocity feedback takes back). For theta4 = theta6 = 1 and no
+    coupling both laws are the same numbers; with b_m != a_m the steady state is b_m / a_m u_c,
+    also where the l >= 0 projection acts (a model faster than the reference model).
+    """
+    est = Theta(0.3, 0.25, 0.05, 1.15, 0.03, 1.15)
+    u_c = (0.3, 0.6)
+    for unit, expect in ((True, u_c), (False, None)):
+        gains = MracGains(feedforward=0.0, unit_dc_gain=unit)
+        comp = MracCompensator(est, 'fixed', gains=gains, limits=KobukiLimits.unlimited())
+        x = np.zeros(2)
+        for k in range(1000):
+            o = comp.update(k * DT, x, u_c)
+            x = rk4_step(velocity_dynamics, k * DT, x, (o.v_cmd, o.w_cmd), KOBUKI, DT, 10)
+        if unit:
+            np.testing.assert_allclose((o.v_cmd, o.w_cmd), expect, atol=1e-9)
+            np.testing.assert_allclose(x, expect, atol=1e-9)
+        else:
+            assert x[0] - u_c[0] > 0.005, x  # measured 0.0078: 2.6 % fast
+    g = MracGains()
+    th = (0.3, 0.25, 0.0, 1.0, 0.0, 1.0)
+    np.testing.assert_allclose(ideal_law(th, g, 0.7, DT)[0],
+                               ideal_law(th, MracGains(unit_dc_gain=False), 0.7, DT)[0],
+                               rtol=1e-12)
+    # b_m = 5 < a_m = 12 and a model at the 0.02 s time-constant bound (l < 0, projected)
+    for tau in (0.3, 0.02):
+        g = MracGains(a_m=(12.0, 12.0), b_m=(5.0, 5.0), feedforward=0.0)
+        fast = Theta(tau, tau, 0.0, 1.15, 0.0, 1.15)
+        comp = MracCompensator(fast, 'fixed', gains=g, limits=KobukiLimits.unlimited())
+        o = comp.update(0.0, u_c, u_c)  # measured = requested: the steady state's command
+        x_ss = tuple(5.0 / 12.0 * u for u in u_c)
+        o = comp.update(DT, x_ss, u_c)
+        np.testing.assert_allclose((o.v_cmd, o.w_cmd), x_ss, atol=1e-12)
+
+
 def test_mrac_adapts_and_beats_fixed_on_a_wrong_model():
     """
     Check mode mrac against fixed, both starting from the wrong theta0, on the true plant.

@@ -132,24 +132,26 @@ def test_the_steady_correction_is_handed_off_to_the_base():
     assert comp.update(6.0, x, u_c).v_cmd - u_c[0] == pytest.approx(c0[0])
 
 
-def test_the_handoff_winds_nothing_up_while_the_command_is_at_its_limit():
+@pytest.mark.parametrize('request_v', [0.7, 0.5], ids=['at_the_limit', 'below_it'])
+def test_the_handoff_winds_nothing_up_while_the_command_is_cut(request_v):
     """
-    A stall: the base does not move while the request stays at the limit, then it is free.
+    A stall: the base does not move while the request stays, then it is free.
 
-    The hand-off's low-pass takes the correction that was sent (back-calculation). Fed the
-    law's unlimited correction instead, it had grown to what the velocity feedback asks of a
-    blocked base (the limit is 0.7 m/s) and, once the wheels turned again, subtracted it: the
-    command went to -0.7 m/s, full speed backwards (measured on fault-stall: 8 s of it). Now
-    the first command after the release stays at the limit, forwards, and the correction
-    decays from there.
+    The hand-off's low-pass is held while the limits cut the command. Fed the law's unlimited
+    correction instead, it had grown to what the velocity feedback asks of a blocked base and,
+    once the wheels turned again, subtracted it: the command went to -0.12 m/s after a request
+    at the 0.7 m/s limit (on fault-stall: -0.7 m/s, full speed backwards, for 8 s), to -0.09
+    after one of 0.5 (fed what was sent, the low-pass integrated the cut below the limit: 0.24
+    after 0.5). Now the commands after the release stay at the request or above it (the
+    plain law on theta4 = 1.15 asks 15 % more, which the hand-off then drains), forwards.
     """
     theta = KOBUKI.replace(theta4=1.15, theta6=1.15)
     comp = MracCompensator(theta, 'fixed', MracGains(feedforward=0.0, handoff=1.5,
                                                      unit_dc_gain=False), limits=LIM)
-    blocked = _steps(comp, 100, (0.0, 0.0), (0.7, 0.0))  # 2 s at the limit, wheels blocked
-    assert all(o.v_cmd == pytest.approx(0.7) for o in blocked)
-    free = _steps(comp, 50, (0.7, 0.0), (0.7, 0.0))
-    assert min(o.v_cmd for o in free) >= 0.7 * 0.99, min(o.v_cmd for o in free)
+    blocked = _steps(comp, 100, (0.0, 0.0), (request_v, 0.0))  # 2 s, wheels blocked
+    assert all(o.v_cmd == pytest.approx(0.7) for o in blocked)  # at the limit throughout
+    free = _steps(comp, 50, (request_v, 0.0), (request_v, 0.0))
+    assert min(o.v_cmd for o in free) >= request_v * 0.99, min(o.v_cmd for o in free)
 
 
 @pytest.mark.parametrize('bad', [-0.1, math.nan, math.inf, 'x'])

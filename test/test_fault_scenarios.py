@@ -148,11 +148,11 @@ def test_no_adaptation_windup(name):
 
     delta = theta_c - theta_c^0(theta_hat, w_odom) on every row the adaptive law is in use
     (from the supervisor's events): |delta_i| <= delta_max_i for m2, m3, l2, l3; for the
-    pairs (m1, l1), (m4, l4) the l >= 0 projection moves l into m, so |d(m - l)| <=
-    delta_max_m + delta_max_l and l >= 0. Asserted tighter: every component within 0.6 of
-    its box (measured, with the unit-DC-gain law, at most 0.27 of the box, on l3 / l4; with
-    the plain law 1.01 of 2 on l4 in fault-stall; a correction driven to its box by wind-up
-    would fail).
+    pairs (m1, l1), (m4, l4) the l >= 0 projection moves l into m (by l b_m / a_m with
+    unit_dc_gain; b_m = a_m here), so |d(m - l)| <= delta_max_m + delta_max_l and l >= 0.
+    Asserted tighter: every component within 0.5 of its box (measured, with the unit-DC-gain
+    law, at most 0.27 of the box, on l3 / l4, so that a 2x regression fails; with the plain
+    law 1.01 of 2 on l4 in fault-stall; a correction driven to its box by wind-up fails).
 
     Estimates back in a plausible range: over [55, 60] s each time constant within [0.5, 2]
     x its median over the pre-fault interval, each DC gain within 15 % (measured ratios: tau
@@ -182,7 +182,7 @@ def test_no_adaptation_windup(name):
         assert c[k][4] >= 0.0 and c[k][7] >= 0.0
         assert abs(d[5]) <= dm[5] * (1 + 1e-9) and abs(d[6]) <= dm[6] * (1 + 1e-9)
     assert np.all(worst[:4] <= 1.0 + 1e-9)
-    assert np.all(worst <= 0.6)
+    assert np.all(worst <= 0.5)
     tau = np.column_stack([th[:, 0] / th[:, 3], th[:, 1] / th[:, 5]])
     gain = np.column_stack([1.0 / th[:, 3], 1.0 / th[:, 5]])
     pre, end = _pre_fault(name, tr), _mask(tr, 55.0)

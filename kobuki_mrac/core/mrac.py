@@ -42,7 +42,11 @@ Decisions where the paper is silent (each documented in the README):
   reference model would need ``l < 0``: positive feedback that slows it down to the model. On
   the wheel plant a stiff wheel loop (PID gains x1.5) is fitted by a first-order model with a
   time constant at its lower bound, and that positive feedback, delayed by a packet, chattered
-  (command variation 8 x the kinematic command's).
+  (command variation 8 x the kinematic command's). With ``unit_dc_gain`` ``m - l b_m / a_m``
+  is kept instead (that law's steady state).
+- **A base with integral action** (``unit_dc_gain``, the default): the law leaves the steady
+  state to the base's own wheel loops, ``u = u_c`` there, instead of inverting the fitted
+  first-order model's DC gain and couplings (:func:`ideal_law`).
 
 Modes: ``mrac`` (the adaptive scheme), ``fixed`` (``theta_c = theta_c^0(theta0, w)``, no
 adaptation: a non-adaptive model-following controller), ``kinematic`` (``u_ref = u_c``), ``l1``
@@ -126,7 +130,9 @@ class MracGains:
         1.4 s on the wheel plant); the first-order model fits the fast part (DC gain
         ``1 / theta4`` about 0.87), so a static correction overdrives the base by ``theta4``
         once the integral has caught up (the fixed law with the identified theta, behind a
-        velocity source: 2.1 x the pass-through's error on ramps).
+        velocity source: 2.1 x the pass-through's error on ramps). The low-pass is held while
+        the limits cut the command (a stall at the limit otherwise handed over a correction
+        the base never got, and the base drove backwards at -0.7 m/s after it).
     unit_dc_gain : bool
         The base's own wheel loops have integral action (a Kobuki's firmware PID): in steady
         state they reach the commanded velocity whatever the load, so the law leaves the steady
@@ -235,8 +241,9 @@ def ideal_law(th, gains, w, dt):
         integral action: the velocity feedback ``l`` and the feedforward's ``beta`` of the
         estimate without its couplings (``theta3 = theta5 = 0``), and ``m = (1 + l) b_m /
         a_m``, so that on a base of unit DC gain the steady state is the reference model's
-        (``u = x = b_m / a_m u_c``; for an estimate with ``theta4 = theta6 = 1`` the law is
-        the plain one).
+        (``u = x = b_m / a_m u_c``; for an estimate with ``theta4 = theta6 = 1`` and no
+        coupling, ``theta3 = theta5 = 0``, the law is the plain one). The ``l1`` mode's nominal
+        law is its own (linear part only); its fallback to ``fixed`` uses this one.
     w : float
         Measured angular velocity [rad/s] (the coupling terms' operating point).
     dt : float
@@ -422,6 +429,9 @@ class MracCompensator:
         self._g = tuple((1.0 - p) * b / a for p, a, b in zip(self._phi, gains.a_m, gains.b_m_eff))
         # hand-off of the steady correction to the base's integral: a high-pass on u_ref - u_c
         self._handoff = math.exp(-self.dt / gains.handoff) if gains.handoff > 0.0 else None
+        # what the l >= 0 projection moves into m per unit of l (the law's steady state kept)
+        self._dc_ratio = (tuple(b / a for a, b in zip(gains.a_m, gains.b_m_eff))
+                          if gains.unit_dc_gain else (1.0, 1.0))
 
     def set_l1_gains(self, l1_gains):
         """
@@ -693,18 +703,21 @@ class MracCompensator:
                 m1, m2, m3, m4, l1, l2, l3, l4 = map(operator.add, theta_c, d)
             else:
                 m1, m2, m3, m4, l1, l2, l3, l4 = theta_c
-            # no positive velocity feedback (projection onto l1, l4 >= 0, m - l kept: the DC
-            # gain): a plant estimated faster than the reference model would otherwise be
-            # slowed down to it by positive feedback, which a delay turns into chatter
+            # no positive velocity feedback (projection onto l1, l4 >= 0, the steady state
+            # kept: m - l for the plain law, m - l b_m / a_m for unit_dc_gain, whose m is
+            # (1 + l) b_m / a_m): a plant estimated faster than the reference model would
+            # otherwise be slowed down to it by positive feedback, which a delay turns into
+            # chatter
+            r1, r2 = self._dc_ratio
             if l1 < 0.0:
-                m1, l1 = m1 - l1, 0.0
+                m1, l1 = m1 - l1 * r1, 0.0
             if l4 < 0.0:
-                m4, l4 = m4 - l4, 0.0
+                m4, l4 = m4 - l4 * r2, 0.0
             theta_c = (m1, m2, m3, m4, l1, l2, l3, l4)
             d1, d2 = self.rls.offset if direct else (0.0, 0.0)
             u1 = m1 * vc + m2 * wc - l1 * v - l2 * w + c1 * du1 / beta1 - d1
             u2 = m3 * vc + m4 * wc - l3 * v - l4 * w + c2 * du2 / beta2 - d2
-            if self._handoff is not None:  # the low-pass advances below, on what was sent
+            if self._handoff is not None:  # the low-pass advances below, unless saturated
                 lp = self._handoff_lp
                 u1, u2 = u1 - lp[0], u2 - lp[1]
             if self.hold_unrequested:  # no drive on a channel nobody asked to move
@@ -736,13 +749,13 @@ class MracCompensator:
             s1, s2 = inv.effective(sent)
             u1, u2 = ue1, ue2
             inv.advance(sent)
-        if self._handoff is not None and not passing and not l1_law:
-            # the hand-off's low-pass of the correction, fed with the correction the base got
-            # (back-calculation: what the limits cut is not handed over, so a stall, whose
-            # commands stay at the limits, winds nothing up): unsaturated, s - u_c + lp = k
+        if self._handoff is not None and not passing and not l1_law and not saturated:
+            # the hand-off's low-pass of the correction k = u - u_c + lp, held while the limits
+            # cut the command (conditional integration: a stall, or a rate-limited ramp, would
+            # otherwise hand over a correction the base never got, and subtract it afterwards)
             a, lp = self._handoff, self._handoff_lp
-            lp[0] = a * lp[0] + (1.0 - a) * (s1 - vc + lp[0])
-            lp[1] = a * lp[1] + (1.0 - a) * (s2 - wc + lp[1])
+            lp[0] = a * lp[0] + (1.0 - a) * (u1 - vc + lp[0])
+            lp[1] = a * lp[1] + (1.0 - a) * (u2 - wc + lp[1])
         # reference model, exact over the period, hedged by what the limits removed: the
         # command cut by (s - u) moves the plant by beta (s - u) less at the next sample
         if passing:

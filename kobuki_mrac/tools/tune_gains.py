@@ -27,11 +27,13 @@ Searched gains, each bounded and searched in log space (forgetting as ``1 - lamb
 to the unit cube. ``--search kinematic`` (the default) searches ``zeta`` and ``b`` of the kinematic
 law and keeps the adaptation gains at their defaults; ``--search all`` searches every gain below
 (opt-in). Why: measured on the wheel plant (README, Bags), the kinematic law's gains tuned on a
-twin identified from a wheel-plant bag carry over to the wheel plant (MRAC odometry RMS 6.7-7.6 mm
-with the defaults, 2.1-2.5 mm tuned; commands varying 2.1-3.05 x kinematic only's), but
+twin identified from a wheel-plant bag carry over to the wheel plant (MRAC odometry RMS 7.0-8.8 mm
+with the defaults, 1.6-2.1 mm tuned; commands varying 2.1-2.3 x kinematic only's), but
 the adaptation gains do not: the twin is the controller's own first-order model, without the
-wheel loop's unmodelled dynamics, and rewards a slow reference model, a high ``Gamma`` and fast
-forgetting, which chattered on the wheel plant (20-152 mm, command variation 13-29 x).
+wheel loop's unmodelled dynamics (nor its integral, which the default law, ``unit_dc_gain``,
+counts on: on the twin the defaults track at 6.9-8.5 mm, 1.7-3.7 mm with the plain law), and
+it rewards a slow reference model, a high ``Gamma`` and fast forgetting, which chattered on the
+wheel plant (44-90 mm, command variation 4.9-40 x).
 
 - ``a_m``: reference model pole(s) [1/s] in [2, 50], one value for both channels (or one per
   channel with ``--a-m-per-channel``);
@@ -367,8 +369,8 @@ class GainSpace:
         values = {**self._all_defaults(), **values}
         a_m = ((values['a_m1'], values['a_m2']) if self.per_channel
                else (values['a_m'], values['a_m']))
-        # a new MracGains, not dataclasses.replace(): the default's b_m is already resolved to
-        # its a_m, and a stale b_m would change the model's DC gain
+        # a new MracGains from the defaults, not replace() on another one: a b_m given there
+        # would stay while a_m changes, and change the model's DC gain
         mg = MracGains(a_m=a_m, gamma=tuple(g * values['gamma_scale']
                                             for g in MracGains().gamma))
         rg = RlsGains(forgetting=values['forgetting'], delay_steps=delay_steps)
