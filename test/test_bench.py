@@ -135,12 +135,17 @@ def test_tracking_structure(small_run):
 
 
 def test_montecarlo_structure(small_run):
-    """Both Monte-Carlo kinds run the same draws for every controller; the MRAC never fails."""
+    """
+    Both Monte-Carlo kinds run the same draws for every controller; the MRAC never fails.
+
+    The theta plants (no integral action) also run the plain law (``mrac_plain``).
+    """
     _, res = small_run
-    for key, kind in (('montecarlo_wheels', 'wheels'), ('montecarlo', 'theta')):
+    for key, kind, extra in (('montecarlo_wheels', 'wheels', ()),
+                             ('montecarlo', 'theta', ('mrac_plain',))):
         mc = res[key]
         assert mc['kind'] == kind and mc['runs'] == 3 and len(mc['draws']) == 3
-        assert set(mc['controllers']) == set(MC_CONTROLLERS)
+        assert set(mc['controllers']) == set(MC_CONTROLLERS + extra)
         for s in mc['controllers'].values():
             assert len(s['rms']) == 3
             assert 0 <= s['failures'] <= 3

@@ -250,7 +250,9 @@ def test_changing_gains_while_running_is_smooth(ctx):  # noqa: F811
         # ~ 0.2 on the w channel of the estimate, time constant ~0.07 s) plus the step times m:
         # about 5.4 x measured. The compensator adds nothing of its own when its steps, and the
         # first command, stay within 6 x the u_c step plus the unchanged run's largest step
-        # (measured 0.113 and 0.111 against 0.147)
+        # (measured 0.113 and 0.111 against 0.147; with the plain law, unit_dc_gain false, the
+        # retune met a smaller tracking error: u_c moved by 0.0071, steps 0.044 and 0.030
+        # against 0.061)
         if label == 'compensator':
             assert jump <= normal, (label, jump, normal)
             assert first <= 0.005, (label, first)

@@ -35,7 +35,7 @@ from kobuki_mrac.bench.identification import (identification_configs, run_identi
 from kobuki_mrac.bench.latency import run_latency
 from kobuki_mrac.bench.machine import machine_info
 from kobuki_mrac.bench.memory import run_memory
-from kobuki_mrac.bench.montecarlo import run_montecarlo
+from kobuki_mrac.bench.montecarlo import MC_CONTROLLERS, run_montecarlo
 from kobuki_mrac.bench.report import write_report
 from kobuki_mrac.bench.robustness import run_robustness
 from kobuki_mrac.bench.ros import DOMAIN_ID_MAX
@@ -179,8 +179,10 @@ def run_bench(a, log=print):
         res['montecarlo_wheels'] = run_montecarlo(runs, a.seed, a.mc_workers,
                                                   duration=a.mc_duration, log=log,
                                                   kind='wheels')
+        # the theta plants have no integral action: the plain law beside the default one
         res['montecarlo'] = run_montecarlo(runs, a.seed, a.mc_workers, duration=a.mc_duration,
-                                           log=log, kind='theta')
+                                           log=log, kind='theta',
+                                           controllers=MC_CONTROLLERS + ('mrac_plain',))
     if 'identification' in sections:
         configs = identification_configs()[:1] if q else identification_configs()
         res['identification'] = run_identification(40.0 if q else 120.0, a.seed + 1, log,

@@ -19,6 +19,7 @@ Every controller runs through :func:`kobuki_mrac.core.sim.simulate`; the MRAC wi
 adaptation supervisor (:func:`kobuki_mrac.app.simulation.simulate_supervised`), as on the robot.
 """
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +28,7 @@ import yaml
 from kobuki_mrac.app.simulation import simulate_supervised
 from kobuki_mrac.core.metrics import tracking_metrics
 from kobuki_mrac.core.model import KobukiLimits
+from kobuki_mrac.core.mrac import MracGains
 from kobuki_mrac.core.sim import SimConfig, simulate, TRACE_COLUMNS
 from kobuki_mrac.presets import file_parameters, gains_from_parameters
 
@@ -39,6 +41,7 @@ CONTROLLERS = {
     'fixed': 'fixed model-following',
     'mrac': 'MRAC (ours)',
     'mrac_robot': 'MRAC, robot file',
+    'mrac_plain': 'MRAC, plain law (unit_dc_gain off)',
     'mrac_dfl': 'MRAC + DFL law',
     'martins': 'Martins et al. 2008',
     'l1': 'L1 adaptive (mode l1)',
@@ -93,7 +96,9 @@ def simulate_controller(scenario, controller, seed=0, duration=None, plant=None)
     controller : str
         A key of :data:`CONTROLLERS` (``l1``: the L1 mode with its default settings, without
         the supervisor, which watches the MRAC's adaptation), or ``floor`` (tangent law,
-        perfect base); ``mrac_robot`` is the MRAC with the settings of :data:`ROBOT_FILE`.
+        perfect base); ``mrac_robot`` is the MRAC with the settings of :data:`ROBOT_FILE`,
+        ``mrac_plain`` the MRAC with the plain law (``MracGains.unit_dc_gain`` False: for a base
+        without integral action).
     seed : int
         Seed of the base's noise.
     duration : float, optional
@@ -117,6 +122,11 @@ def simulate_controller(scenario, controller, seed=0, duration=None, plant=None)
     if controller == 'mrac':
         return simulate_supervised(scenario, SimConfig(controller='mrac', duration=duration,
                                                        seed=seed, plant=plant))
+    if controller == 'mrac_plain':  # the paper's law: the base's DC gain from the estimate
+        gains = dataclasses.replace(scenario.mrac_gains or MracGains(), unit_dc_gain=False)
+        return simulate_supervised(scenario, SimConfig(controller='mrac', duration=duration,
+                                                       seed=seed, plant=plant,
+                                                       mrac_gains=gains))
     if controller == 'mrac_robot':
         mg, rg, sup = robot_file_gains()
         return simulate_supervised(scenario, SimConfig(controller='mrac', duration=duration,
