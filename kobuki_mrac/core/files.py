@@ -15,14 +15,20 @@
 """
 Atomic output that ends with the permissions of an ordinary file.
 
+:func:`atomic_write` writes a text file through a temporary one in the same folder, moved into
+place only when the writing succeeded (a failure, or Ctrl-C, leaves the old file and nothing
+else).
+
 ``tempfile.mkstemp`` and ``mkdtemp`` create their file (0600) and folder (0700) for the owner
 alone, whatever the umask; what is moved into place from them gets the mode a plain ``open`` or
 ``os.mkdir`` would have given (0666 or 0777 less the umask).
 """
 
+import contextlib
 import os
+import tempfile
 
-__all__ = ['current_umask', 'publish_mode']
+__all__ = ['atomic_write', 'current_umask', 'publish_mode']
 
 
 def current_umask():
@@ -63,3 +69,39 @@ def publish_mode(path, folder=False):
 
     """
     os.chmod(path, (0o777 if folder else 0o666) & ~current_umask())
+
+
+@contextlib.contextmanager
+def atomic_write(path, newline=None, keep_mode=False):
+    """
+    Yield a text file that replaces ``path`` only when the block succeeds.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to write.
+    newline : str, optional
+        As :func:`open`'s (``''`` for :mod:`csv`).
+    keep_mode : bool
+        Give the new file the mode of the existing ``path`` (an edit of it) instead of the one
+        ``open`` would have given (:func:`publish_mode`).
+
+    Yields
+    ------
+    file
+        The temporary file, open for writing.
+
+    """
+    path = os.fspath(path)
+    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(path)), suffix='.tmp')
+    try:
+        with os.fdopen(fd, 'w', newline=newline) as f:
+            yield f
+        if keep_mode:
+            os.chmod(tmp, os.stat(path).st_mode & 0o7777)
+        else:
+            publish_mode(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        os.unlink(tmp)
+        raise

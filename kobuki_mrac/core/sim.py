@@ -25,14 +25,12 @@ controller saw in the ``*_odom`` columns.
 import csv
 from dataclasses import dataclass, field
 import math
-import os
-import tempfile
 
 import numpy as np
 
 from kobuki_mrac.core.base import BaseEffects, KobukiBase
 from kobuki_mrac.core.dfl import DflController
-from kobuki_mrac.core.files import publish_mode
+from kobuki_mrac.core.files import atomic_write
 from kobuki_mrac.core.kinematic import KinematicController
 from kobuki_mrac.core.loop import ControlStep
 from kobuki_mrac.core.martins import MartinsCompensator
@@ -104,19 +102,11 @@ class Trace:
             Output file.
 
         """
-        path = os.fspath(path)
-        fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(path)), suffix='.tmp')
-        try:
-            with os.fdopen(fd, 'w', newline='') as f:
-                wr = csv.writer(f)
-                wr.writerow(self.columns)
-                for row in self.data:
-                    wr.writerow([repr(float(v)) for v in row])
-            publish_mode(tmp)
-            os.replace(tmp, path)
-        except BaseException:
-            os.unlink(tmp)
-            raise
+        with atomic_write(path, newline='') as f:
+            wr = csv.writer(f)
+            wr.writerow(self.columns)
+            for row in self.data:
+                wr.writerow([repr(float(v)) for v in row])
 
     @classmethod
     def from_csv(cls, path):
