@@ -23,8 +23,9 @@ keeps, per case, the SHA-256 of the trace's bytes (``float64``, row-major) and e
 row, so that a mismatch says where the traces part. Run ``python test/_sim_golden.py`` to
 rewrite it; the file was recorded from the simulator before it was made faster (main at
 229f3b2), which must not change one bit of a trace. The MRAC cases were recorded again when
-the law took the base's DC gain as one (``MracGains.unit_dc_gain``); the others kept their
-digests.
+the law took the base's DC gain as one (``MracGains.unit_dc_gain``), and the supervised ones
+when the warm-up began at the first command (``AdaptationSupervisor.prepare``: the first
+command had been the adaptive law's); the others kept their digests.
 """
 
 import hashlib

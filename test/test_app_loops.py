@@ -32,7 +32,7 @@ from kobuki_mrac.app.telemetry import Counters, Log, OK, WARN
 from kobuki_mrac.app.velocity_request import RequestHolder, RequestPolicy
 from kobuki_mrac.core.dfl import DflGains
 from kobuki_mrac.core.kinematic import KinematicGains
-from kobuki_mrac.core.model import KobukiLimits, theta_set
+from kobuki_mrac.core.model import KobukiLimits, Theta, theta_set
 from kobuki_mrac.core.mrac import MracGains
 from kobuki_mrac.core.rls import RlsGains
 from kobuki_mrac.core.trajectory import Line
@@ -128,6 +128,23 @@ def test_compensator_loop_publish_hook_gives_the_same_commands_and_items():
     assert plain.last_output == hooked.last_output
     assert plain.compensator.rls.theta_tuple == hooked.compensator.rls.theta_tuple
     assert plain.supervisor.state == hooked.supervisor.state
+
+
+def test_compensator_loop_first_command_in_warm_up_is_the_pass_through():
+    # the supervisor's warm-up holds from the first command on: u_c as it is (it used to put
+    # the compensator into the pass-through only after the first step, whose command was the
+    # adaptive law's on the prior estimate: here 0.7 m/s (the limit) and 0.205 rad/s for u_c
+    # 0.25 m/s, 0.1 rad/s with the base at 0.05 m/s); the same after a reset
+    c = _Comp(theta0=Theta(0.325, 0.2, 0.0, 1.0, 0.0, 1.0))
+    for k in range(1, 40):
+        c.step(k, v=0.05, w=0.0)
+    assert c.loop.supervisor.state == 'warmup'
+    assert c.cmds and all((v, w) == (0.25, 0.1) for _, v, w in c.cmds)
+    c.loop.reset()
+    n = len(c.cmds)
+    for k in range(40, 45):
+        c.step(k, v=0.05, w=0.0)
+    assert len(c.cmds) > n and all((v, w) == (0.25, 0.1) for _, v, w in c.cmds[n:])
 
 
 def test_compensator_loop_diagnostics_name_the_inputs_that_never_came():

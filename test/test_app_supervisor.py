@@ -441,7 +441,7 @@ def test_warmup_passes_through_until_the_evidence_is_clear():
     """
     Check the warm-up (default 2 s): pass-through from the first step, adaptive after it.
 
-    fall_back(pass_through=True) on the first update; a 1 m/s prediction error for the first
+    fall_back(pass_through=True) at the first step; a 1 m/s prediction error for the first
     4 s keeps it there; from then on clear data: the window must be full and clear (its RMS
     drops below 0.15 m/s at 5.94 s, when two errored samples are left in it) and then stay
     clear for 2 s: resume_adaptation at 7.94 s (measured; asserted within one sample), state
@@ -455,6 +455,27 @@ def test_warmup_passes_through_until_the_evidence_is_clear():
     t, st = _first_change(_feed(sup, comp, 200, 600))
     assert st.state == 'adaptive' and comp.calls[-1] == ('resume', None)
     assert t == pytest.approx(7.94, abs=DT + 1e-9)
+
+
+def test_prepare_enters_the_warm_up_before_the_first_step_and_once():
+    sup, comp = AdaptationSupervisor(SupervisorParams(), DT), _FakeComp()
+    sup.prepare(comp)
+    assert comp.calls == [('fall_back', None, True)]
+    sup.prepare(comp)
+    _feed(sup, comp, 0, 5)
+    assert comp.calls == [('fall_back', None, True)]  # the update does not repeat it
+    sup.reset()
+    sup.prepare(comp)
+    assert comp.calls[-1] == ('fall_back', None, True) and len(comp.calls) == 2
+
+
+def test_warm_up_commands_are_u_c_from_the_first_period_on():
+    # kobuki-square from rest with the scenario's prior (30 % off on theta1): the first command
+    # was the adaptive law's, 0.7 m/s (the limit) for u_c 0.3 m/s, before the pass-through
+    # began at the second period
+    tr = simulate_supervised(get_scenario('kobuki-square'), SimConfig(duration=3.0))
+    assert tr['v_c'][0] == pytest.approx(0.3)
+    assert np.array_equal(tr['v_cmd'], tr['v_c']) and np.array_equal(tr['w_cmd'], tr['w_c'])
 
 
 # --- closed loop on the wheel plant --------------------------------------------------------

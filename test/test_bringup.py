@@ -64,8 +64,9 @@ def test_outputs_match_the_offline_simulator(recorded):
 
 #: sha256 of the trace.csv of the fixture's run (repr of every float), as the trace recorder
 #: wrote it before its store became compact (commit 1b246b2): the pairing must not change a bit
-#: (recorded again for the 20 s fixture with the unit-DC-gain law; the recorder unchanged)
-TRACE_SHA256 = '30f3a9d69668be058dacfa026af6e5963952bdb7c1964381a321d784a4c22e78'
+#: (recorded again for the 20 s fixture with the unit-DC-gain law, and when the warm-up began
+#: at the first command; the recorder unchanged)
+TRACE_SHA256 = 'b168f6fb4313eb7707a0894172d36f8c1f117ca362302085da0db50729d84636'
 
 
 def test_trace_bytes_unchanged(recorded):

@@ -31,6 +31,9 @@ class _Watcher:
     def __init__(self):
         self.calls = []
 
+    def prepare(self, comp):
+        self.calls.append(('prepare', comp, comp.delta[:]))
+
     def update(self, t, u_c, out, comp):
         self.calls.append((t, u_c, out, comp))
 
@@ -43,7 +46,7 @@ def test_the_step_runs_the_law_the_compensator_and_the_supervisor_in_order():
     step.reset((0.0, 0.0))
     ref = sc.trajectory().sample(1.0)
     ko, out = step.update(1.0, (ref.x + 0.05, ref.y, ref.yaw), (0.1, 0.0), ref)
-    assert watcher.calls == [(1.0, (ko.v_c, ko.w_c), out, comp)]
+    assert watcher.calls == [('prepare', comp, [0.0] * 8), (1.0, (ko.v_c, ko.w_c), out, comp)]
     assert ko.e1 != 0.0 and np.isfinite(out.v_cmd)
 
 

@@ -240,22 +240,30 @@ def test_changing_gains_while_running_is_smooth(ctx):  # noqa: F811
         print(f'gain change ({label}) at t = 20 s: largest period-to-period step over the '
               f'next 0.5 s {jump:.4f} (unchanged run: {normal:.4f}); first command after the '
               f'change {first:.4f} from the unchanged one; u_c moved by up to {uc_step:.4f}')
-        # the robot file's values: no step beyond what the unchanged controller does over the
-        # same half second (the model state, the estimate and delta are kept; the new gains
-        # only act on small tracking and model errors; measured 0.015 against 0.021), and the
-        # first command within 0.005 of the unchanged one (measured 0.0007). The retune changes
-        # u_c at once by the kinematic gain change times the tracking error of that instant
-        # (measured up to 0.021) and doubles the adaptation rate; the command-rate feedforward
-        # passes a step of u_c on c / beta larger (feedforward 0.9; beta = (1 - alpha) / theta6
-        # ~ 0.2 on the w channel of the estimate, time constant ~0.07 s) plus the step times m:
-        # about 5.4 x measured. The compensator adds nothing of its own when its steps, and the
-        # first command, stay within 6 x the u_c step plus the unchanged run's largest step
-        # (measured 0.113 and 0.111 against 0.147; with the plain law, unit_dc_gain false, the
-        # retune met a smaller tracking error: u_c moved by 0.0071, steps 0.044 and 0.030
-        # against 0.061)
+        # the robot file's values: the model state, the estimate and delta are kept, the new
+        # gains only act on the small tracking and model errors of that instant, so the commands
+        # of the first 0.1 s after the change stay within 0.005 of the unchanged run's (measured
+        # 0.0017; a reference model restarted at the change gives 0.0078, an estimator restarted
+        # 0.154). Until 2026-12-22 this asserted the half second's largest step against the
+        # unchanged run's over the same half second (0.015 against 0.021 then); once the warm-up
+        # held from the first command the unchanged run's half second there was its smoothest
+        # (0.0153 against 0.0233 and 0.0225 in the next two) and the changed run's 0.0203: over
+        # the 19 half seconds after the change these gains are rougher than the defaults in 7,
+        # by up to 25 % (0.0297 against 0.0237, 3.5 s after it), the gains' own roughness and
+        # not the switch, which that comparison missed (the reference-model restart: 0.0151).
+        # The retune changes u_c at once by the kinematic gain change times the tracking error
+        # of that instant (measured up to 0.021) and doubles the adaptation rate; the
+        # command-rate feedforward passes a step of u_c on c / beta larger (feedforward 0.9;
+        # beta = (1 - alpha) / theta6 ~ 0.2 on the w channel of the estimate, time constant
+        # ~0.07 s) plus the step times m: about 5.4 x measured. The compensator adds nothing of
+        # its own when its steps, and the first command, stay within 6 x the u_c step plus the
+        # unchanged run's largest step (measured 0.108 and 0.113 against 0.140; with the plain
+        # law, unit_dc_gain false, the retune met a smaller tracking error: u_c moved by 0.0071,
+        # steps 0.044 and 0.030 against 0.061)
         if label == 'compensator':
-            assert jump <= normal, (label, jump, normal)
-            assert first <= 0.005, (label, first)
+            apart = max(max(abs(a[0] - b[0]), abs(a[1] - b[1]))
+                        for a, b in zip(new[k0:k0 + 5], ref[k0:k0 + 5]))
+            assert apart <= 0.005, (label, apart, first, jump, normal)
         else:
             bound = 6.0 * uc_step + normal
             assert jump <= bound and first <= bound, (label, jump, first, bound)

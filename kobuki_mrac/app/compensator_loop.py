@@ -385,6 +385,7 @@ class CompensatorLoop:
             comp.freeze(False)
             self._suspect_until = None
             self._log(INFO, 'adaptation released')
+        self.supervisor.prepare(comp)  # in warm-up the first command is the pass-through's
         try:
             out = comp.update(ns_to_sec(stamp), x, u_c)
         except (ValueError, ArithmeticError) as exc:  # the input checks should prevent both

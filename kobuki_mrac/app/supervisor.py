@@ -325,6 +325,26 @@ class AdaptationSupervisor:
                 return th
         return self._theta0
 
+    def prepare(self, comp):
+        """
+        Put the compensator into the supervisor's state before its first step.
+
+        Called before every compensator step (it acts once after each :meth:`reset`): in
+        warm-up the first command is then already the pass-through's, not the adaptive law's
+        on the prior estimate.
+
+        Parameters
+        ----------
+        comp : MracCompensator
+            The compensator.
+
+        """
+        if self._started or not self.params.enabled or getattr(comp, 'mode', None) != 'mrac':
+            return
+        self._started = True
+        if self.state == 'warmup':
+            comp.fall_back(pass_through=True)
+
     def update(self, t, u_c, out, comp):
         """
         Take one compensator step and act on the compensator when needed.
@@ -351,10 +371,7 @@ class AdaptationSupervisor:
             return SupervisorStatus(self.state, (), False, self.n_fallbacks)
         if self._theta0 is None:
             self._theta0 = tuple(comp.theta0.as_array().tolist())
-        if not self._started:
-            self._started = True
-            if self.state == 'warmup':
-                comp.fall_back(pass_through=True)
+        self.prepare(comp)
         cur = (out.v_cmd, out.w_cmd, float(u_c[0]), float(u_c[1]))
         if self._prev is not None:
             for i in range(4):

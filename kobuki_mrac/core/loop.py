@@ -22,8 +22,9 @@ benchmark (:func:`kobuki_mrac.bench.compute.step_loop`, which times
 :meth:`ControlStep.update`). The nodes run the two halves in two processes (the kinematic
 controller and the compensator), paired by stamps (:mod:`kobuki_mrac.app`).
 
-The supervisor is any object with ``update(t, u_c, out, compensator)`` (the application
-layer's :class:`kobuki_mrac.app.supervisor.AdaptationSupervisor`): the core does not import it.
+The supervisor is any object with ``prepare(compensator)`` (before every compensator step) and
+``update(t, u_c, out, compensator)`` (after it), the application layer's
+:class:`kobuki_mrac.app.supervisor.AdaptationSupervisor`: the core does not import it.
 """
 
 __all__ = ['ControlStep']
@@ -44,7 +45,8 @@ class ControlStep:
         (:class:`kobuki_mrac.core.mrac.MracCompensator`,
         :class:`kobuki_mrac.core.martins.MartinsCompensator`); ``reset(velocity)``.
     supervisor : object, optional
-        ``update(t, u_c, out, compensator)`` after every compensator step.
+        ``prepare(compensator)`` before and ``update(t, u_c, out, compensator)`` after every
+        compensator step.
 
     """
 
@@ -95,9 +97,12 @@ class ControlStep:
         """
         ko = self.kinematic.update(t, pose, ref, velocity)
         u_c = (ko.v_c, ko.w_c)
+        sup = self.supervisor
+        if sup is not None:
+            sup.prepare(self.compensator)
         out = self.compensator.update(t, velocity, u_c)
-        if self.supervisor is not None:
-            self.supervisor.update(t, u_c, out, self.compensator)
+        if sup is not None:
+            sup.update(t, u_c, out, self.compensator)
         return ko, out
 
     def drive(self, base, t, ref):

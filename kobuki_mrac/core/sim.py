@@ -294,8 +294,9 @@ def simulate(scenario, config=None, supervisor=None):
     config : SimConfig, optional
         Controller choice and overrides.
     supervisor : object, optional
-        Called as ``supervisor.update(t, u_c, out, comp)`` after every compensator step (the
-        application layer's :class:`kobuki_mrac.app.supervisor.AdaptationSupervisor`).
+        Called as ``supervisor.prepare(comp)`` before and ``supervisor.update(t, u_c, out,
+        comp)`` after every compensator step (the application layer's
+        :class:`kobuki_mrac.app.supervisor.AdaptationSupervisor`).
 
     Returns
     -------
