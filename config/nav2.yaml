@@ -55,6 +55,7 @@
       tv_floor: [0.1, 0.5]
       saturation_max: 0.75
       prediction_error_max: [0.15, 0.35]
+      prediction_fallback: [0.3, 1.0]
       bound_fraction_max: 0.9
       recover_time: 5.0
       recover_time_max: 60.0

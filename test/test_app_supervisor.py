@@ -57,11 +57,33 @@ def _params(**kw):
 
 
 def test_prediction_error_alone_does_not_fall_back_by_default():
-    """By default a large prediction error is reported but is no reason to fall back."""
+    """
+    Check that a prediction error under ``prediction_fallback`` is reported only (by default).
+
+    0.29 m/s and 0.99 rad/s: above ``prediction_error_max`` (0.15, 0.35), under the fallback
+    threshold (0.3, 1.0).
+    """
     sup, comp = AdaptationSupervisor(SupervisorParams(warmup=0.0), DT), _FakeComp()
-    _feed(sup, comp, 0, 300, err=lambda k: (1.0, 1.0))
-    assert sup.state == 'adaptive' and 'prediction_v' in sup.reasons
+    _feed(sup, comp, 0, 300, err=lambda k: (0.29, 0.99))
+    assert sup.state == 'adaptive' and sup.reasons == ('prediction_v', 'prediction_w')
     assert not [c for c in comp.calls if c[0] == 'fall_back']
+
+
+@pytest.mark.parametrize('err, reason', [((0.31, 0.0), 'misprediction_v'),
+                                         ((0.0, 1.01), 'misprediction_w')])
+def test_a_misprediction_falls_back_by_default(err, reason):
+    """
+    Check ``prediction_fallback`` (0.3 m/s, 1.0 rad/s) with the default ``prediction_triggers``.
+
+    A constant error just above it falls back to the fixed law at the first full window
+    (1.98 s), the reasons naming it next to the reported prediction error; the wheel
+    Monte-Carlo's run 31 needs it (0.78 rad/s median, 1.98 at most, while its command chattered
+    under the variation threshold).
+    """
+    sup, comp = AdaptationSupervisor(SupervisorParams(warmup=0.0), DT), _FakeComp()
+    t, st = _first_change(_feed(sup, comp, 0, 300, err=lambda k: err))
+    assert t == pytest.approx(1.98) and st.state == 'fixed'
+    assert st.reasons == ((reason.replace('mis', ''), reason))
 
 
 class _FakeRls:
@@ -136,6 +158,7 @@ def _square(amp, channel=0):
     ({'tv_floor': (0.1,)}, 'tv_floor needs two numbers'),
     ({'prediction_error_max': (0.1, -1.0)}, 'prediction_error_max needs two numbers > 0'),
     ({'prediction_error_max': 'ab'}, 'prediction_error_max needs two numbers'),
+    ({'prediction_fallback': (0.3, 0.0)}, 'prediction_fallback needs two numbers > 0'),
     ({'max_relapses': -1}, 'max_relapses must be an integer >= 0'),
     ({'max_relapses': 1.5}, 'max_relapses must be an integer >= 0'),
     ({'recover_time': 10.0, 'recover_time_max': 5.0}, 'recover_time_max must be >= recover'),

@@ -16,7 +16,7 @@
 The adaptation supervisor: watch the adaptive compensator, fall back when it misbehaves.
 
 Adaptive control under unmodelled dynamics and delay can go wrong (Rohrs et al. 1985): the
-estimates drift, the command chatters between the limits. The supervisor watches four kinds of
+estimates drift, the command chatters between the limits. The supervisor watches five kinds of
 evidence over a sliding window of ``window`` seconds, after every compensator step:
 
 - **chatter**: the command's total variation per second above ``chatter_ratio`` times that of
@@ -24,6 +24,8 @@ evidence over a sliding window of ``window`` seconds, after every compensator st
 - **saturation**: the command cut to the limits in more than ``saturation_max`` of the window;
 - **prediction error**: the RMS one-step prediction error of the estimator above
   ``prediction_error_max`` in either channel (the model no longer explains the base);
+- **misprediction**: that error above ``prediction_fallback``, far above what healthy runs
+  reach: the model explains so little of the base that a law built on it cannot be trusted;
 - **bounds**: an estimated time constant or DC gain held on its projection bound for more than
   ``bound_fraction_max`` of the window (a coupling on its bound is not counted: with the centre
   of mass on the axle the couplings are unidentifiable and wander). Reported, but no reason to
@@ -88,6 +90,16 @@ class SupervisorParams:
         Fraction of the window with a saturated command that counts as failure.
     prediction_error_max : tuple of float
         RMS one-step prediction error that counts as failure [m/s, rad/s].
+    prediction_fallback : tuple of float
+        RMS one-step prediction error that falls back on its own, whatever
+        ``prediction_triggers`` says [m/s, rad/s]. Default (0.3, 1.0): on the wheel plant (the
+        bench's scenarios and the 100 Monte-Carlo plants) the healthy runs reached at most 0.079
+        m/s and 0.621 rad/s; the one that chattered unseen (the Monte-Carlo's run 31: PID gains
+        x1.46, a 29 ms speed filter; its variation ratio 3-12, under ``chatter_ratio``) held
+        0.78 rad/s as its median and 1.98 at most. Of 248 runs (those, the robot file's, the
+        robustness family, the theta plant's scenarios and Monte-Carlo, the purpose-built
+        failures) it changed that one, 10.7 mm instead of 60.3 (kinematic only 14.7), and the
+        wrong-delay failure by 0.02 mm; no other run by a bit.
     bound_fraction_max : float
         Fraction of the window with a time constant or DC gain on its bound that counts.
     recover_time : float
@@ -123,6 +135,9 @@ class SupervisorParams:
     prediction_error_max: tuple = documented(
         (0.15, 0.35), 'RMS one-step prediction error that counts as failure [m/s, rad/s].',
         unit='m/s, rad/s', lo=0.0, hi=100.0)
+    prediction_fallback: tuple = documented(
+        (0.3, 1.0), 'RMS one-step prediction error that falls back on its own, whatever '
+        'prediction_triggers says [m/s, rad/s].', unit='m/s, rad/s', lo=0.0, hi=100.0)
     bound_fraction_max: float = documented(
         0.9, 'Fraction of the window with a time constant or DC gain on its bound that is '
         'reported [-].', unit='-', lo=0.0, hi=1.0)
@@ -146,7 +161,7 @@ class SupervisorParams:
         for name in ('enabled', 'prediction_triggers'):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f'supervisor {name} must be a bool')
-        for name in ('tv_floor', 'prediction_error_max'):
+        for name in ('tv_floor', 'prediction_error_max', 'prediction_fallback'):
             try:
                 pair = tuple(float(x) for x in getattr(self, name))
             except (TypeError, ValueError):
@@ -155,8 +170,8 @@ class SupervisorParams:
                 raise ValueError(f'supervisor {name} needs two numbers > 0, got {pair}')
             object.__setattr__(self, name, pair)
         for f in fields(self):
-            if f.name in ('enabled', 'tv_floor', 'prediction_error_max', 'max_relapses',
-                          'prediction_triggers'):
+            if f.name in ('enabled', 'tv_floor', 'prediction_error_max', 'prediction_fallback',
+                          'max_relapses', 'prediction_triggers'):
                 continue
             val = getattr(self, f.name)
             if not isinstance(val, (int, float)) or not math.isfinite(val) or val < 0.0 or (
@@ -300,6 +315,7 @@ class AdaptationSupervisor:
         -------
         tuple of str
             ``chatter_v``, ``chatter_w``, ``saturation``, ``prediction_v``, ``prediction_w``,
+            ``misprediction_v``, ``misprediction_w``,
             ``bounds``: those that hold (empty when the window is not full yet).
 
         """
@@ -313,6 +329,9 @@ class AdaptationSupervisor:
             out.append('saturation')
         out += [name for name, e, lim in zip(('prediction_v', 'prediction_w'),
                                              m['prediction_rms'], p.prediction_error_max)
+                if e > lim]
+        out += [name for name, e, lim in zip(('misprediction_v', 'misprediction_w'),
+                                             m['prediction_rms'], p.prediction_fallback)
                 if e > lim]
         if m['bounds'] > p.bound_fraction_max:
             out.append('bounds')
