@@ -132,7 +132,7 @@ def test_every_parameter_is_bounded_and_a_value_outside_is_rejected(nodes):
             after = node.get_parameter(name).value
             assert (list(after) if isinstance(after, (list, tuple)) else after) == \
                 (list(before) if isinstance(before, (list, tuple)) else before), what
-    assert seen >= 133  # the walk covered the nodes: 125 of ours + 2 of rclpy's per node
+    assert seen >= 134  # the walk covered the nodes: 126 of ours + 2 of rclpy's per node
 
 
 def test_structural_parameters_are_read_only(nodes):
