@@ -535,10 +535,11 @@ def test_healthy_default_run_never_falls_back():
     Check 30 s of kobuki-eight with the robot defaults: no fallback, tracking intact.
 
     n_fallbacks 0 and no fallback state among the events (the only change is the end of the
-    warm-up, measured at 3.98 s); odometry RMS on [20, 30] s measured 7.15 mm (6.50 before the
-    law took unit DC gain, whose cost on the figure eight this is), asserted < 11 mm (1.5 x);
-    the evidence stayed far from its thresholds (measured on this run: variation ratio <= 14.2
-    of 40, prediction RMS <= 0.050 m/s and 0.081 rad/s, saturation 1 %).
+    warm-up, measured at 3.98 s); odometry RMS on [20, 30] s measured 7.09 mm (7.15 before the
+    warm-up held from the first command, 6.50 before the law took unit DC gain, whose cost on
+    the figure eight this is), asserted < 11 mm; the evidence stayed far from its thresholds
+    (measured on this run: variation ratio <= 10.3 of 40, prediction RMS <= 0.048 m/s and
+    0.070 rad/s, saturation 2 %).
     """
     tr = _run('healthy', duration=30.0)
     meta = tr.meta['supervisor']

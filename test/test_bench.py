@@ -110,10 +110,10 @@ def test_tracking_structure(small_run):
     """
     kobuki-eight is run on the wheel plant and on the theta plant, every controller.
 
-    On the wheel plant (every sensing effect on) the MRAC's odometry RMS is measured at 7.05 mm
-    against 23.4 mm kinematic-only (0.30 x): asserted <= 0.5 x kinematic (a 2x regression
+    On the wheel plant (every sensing effect on) the MRAC's odometry RMS is measured at 7.02 mm
+    against 23.35 mm kinematic-only (0.30 x): asserted <= 0.5 x kinematic (a 2x regression
     fails), and its command variation within 3 x the kinematic-only command's (measured
-    1.1 x / 1.1 x).
+    1.09 x / 1.08 x).
     """
     _, res = small_run
     rows = {r['plant']: r for r in res['tracking']}
@@ -172,10 +172,10 @@ def test_gain_transfer_structure(small_run):
     """
     tune-gains on the quick run's twin (budget 8), the tuned gains run on the wheel plant.
 
-    Measured (2026-12-22, unit_dc_gain): the default search (zeta, b) 7.05 -> 3.42 mm on the
-    plant (0.48 x), command variation 1.30 x kinematic only's (6.73 -> 5.60 mm, 1.38 x with the
-    plain law); asserted: tuned <= default on the plant (the target) and <= 2 x the measured
-    variation ratio.
+    Measured (2026-12-22, unit_dc_gain, the warm-up from the first command): the default search
+    (zeta, b) 7.02 -> 3.40 mm on the plant (0.48 x), command variation 1.35 x kinematic only's
+    (6.73 -> 5.60 mm, 1.38 x with the plain law); asserted: tuned <= default on the plant (the
+    target) and <= 2 x the measured variation ratio.
     """
     _, res = small_run
     rows = {r['search']: r for r in res['gain_transfer']}

@@ -120,11 +120,11 @@ def test_kobuki_eight_wheel_plant_mrac_beats_kinematic_without_chatter():
     """
     Check kobuki-eight on the wheel plant, every Kobuki effect on, [20, 60] s.
 
-    The plant is not the controller's model. Odometry-tracking RMS measured: MRAC 7.05 mm
+    The plant is not the controller's model. Odometry-tracking RMS measured: MRAC 7.02 mm
     (gamma 5, coupling_max 0.1, unit_dc_gain; 6.7 with the plain law), kinematic only 23.4 mm
     (0.30 x); asserted MRAC <= 0.5 x kinematic and <= 10 mm (1.4 x the measured value: a 2x
     regression fails). The MRAC's commands vary at most 3 x the kinematic-only command's
-    (measured 1.08 x in v, 1.09 x in w), stay inside KobukiLimits(), and the supervisor never
+    (measured 1.09 x in v, 1.08 x in w), stay inside KobukiLimits(), and the supervisor never
     falls back.
     """
     mrac, kin = _rms('kobuki-eight'), _rms('kobuki-eight', 'kinematic')

@@ -17,9 +17,9 @@ The ``l1`` mode of the compensator (core.l1, Hovakimyan & Cao 2010) on the wheel
 
 Bounds from the measured values (default L1Gains, seed 0, every Kobuki effect on, plain
 simulate: the supervisor watches the ``mrac`` mode only) with a margin of 1.5 on the RMS, so
-that a 2 x regression fails: kobuki-eight odometry RMS 9.35 mm (MRAC 7.05, kinematic only
+that a 2 x regression fails: kobuki-eight odometry RMS 9.35 mm (MRAC 7.02, kinematic only
 23.35), command variation 1.02 / 1.22 x the kinematic-only command's (v / w); kobuki-square 2.48
-mm (MRAC 5.15, kinematic only 13.72), variation 2.10 / 1.23 x (the bench's limit is 3).
+mm (MRAC 5.12, kinematic only 13.72), variation 2.10 / 1.23 x (the bench's limit is 3).
 """
 
 import functools

@@ -154,8 +154,8 @@ def test_the_inverse_behind_the_paired_chain():
     The bench's creep section on kobuki-eight: the inverse takes most of the kinematic error.
 
     Measured (seed 0, the creep identified on the nominal base's calibration run): odometry RMS
-    kinematic only 23.35 mm, behind the inverse 3.39 mm; the MRAC 7.05 mm (6.73 before its law
-    took unit DC gain), behind the inverse 4.14 mm (4.59); command variation behind the inverse
+    kinematic only 23.35 mm, behind the inverse 3.39 mm; the MRAC 7.02 mm (6.73 before its law
+    took unit DC gain), behind the inverse 4.31 mm (4.59); command variation behind the inverse
     1.01 / 1.00 of the kinematic-only command's.
     Bounds: a 2x regression of either inverse row fails.
     """

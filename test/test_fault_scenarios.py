@@ -201,7 +201,7 @@ def test_tracking_is_back_within_5_s(name, controller):
     Measured recovery times (error below the threshold for good, after the fault end), mrac /
     kinematic: fault-stall 2.64 / 2.30 s, fault-lift 0 / 0 s, fault-floor 0 / 0 s,
     fault-payload 0 / 0 s (the error never leaves twice the healthy level); fault-battery's
-    ramp spans the run, so its check is on [20, 60] s (max 15.5 / 38.5 mm, each below twice
+    ramp spans the run, so its check is on [20, 60] s (max 15.4 / 38.5 mm, each below twice
     its pre-fault maximum). With the plain law the mrac recovery from the stall took 5.30 s
     (the supervisor's return to the adaptive law kicked the command from 0.33 to 0.67 m/s).
     """

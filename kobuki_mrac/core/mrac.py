@@ -98,7 +98,8 @@ class MracGains:
         False): command variation 1.2 x the kinematic-only command's at 5, 1.3 at 7, up to 2.0
         at 8.5 and 4.1 at 10 (the bench's limit is 3), so 5 kept a margin of about 2 on the
         gain. With the unit-DC-gain law that member stays at 1.45, 1.50, 1.55 and 1.89 x
-        (kobuki-eight 7.05, 5.87, 5.28, 4.80 mm; kinematic only 23 mm): the margin is larger,
+        (kobuki-eight 7.05, 5.87, 5.28, 4.80 mm, before the warm-up held from the first command;
+        kinematic only 23 mm): the margin is larger,
         and the default stays 5 until a higher gain has been through the whole bench. The
         paper preset uses 1000 (its 3 s disturbance band on its own model).
     sigma : float
